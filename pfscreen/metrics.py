@@ -1,0 +1,59 @@
+"""The paper's stability metric M (Eq. 5) and penalty P (Eq. 6).
+
+    M = 1/T ∫_{tf}^{tf+T} [ α Σ_g ((ω_g - ω̄)/ω0)² + Σ_i ((V_i - V_i(0))/V_i(0))² ] a(t) dt
+    a(t) = 1 - exp(-(t - tf)/τ),     P = min(M, M̄)
+
+ω in pu of synchronous speed (so ω0 = 1), ω̄ the plain mean over generators, V in pu,
+the sum over all buses; tf is the clearing time, T and τ in s. The integral uses the
+trapezoidal rule on the simulation's own time points, like the integrator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .case import MetricOptions
+
+
+@dataclass(frozen=True)
+class MetricValue:
+    metric: float              # M
+    metric_frequency: float    # the α-weighted frequency part of M
+    metric_voltage: float      # the voltage part of M
+    penalty: float             # P = min(M, M̄)
+    window_complete: bool      # False when the run ended before tf + T
+
+
+def compute_metric(t, omega, v, v0, t_clear: float, opts: MetricOptions,
+                   stable: bool = True) -> MetricValue:
+    """M, its parts and P from sampled speeds ``omega`` (time × gen) and bus voltage
+    magnitudes ``v`` (time × bus). At t = tf the last sample (post-clearing) is used.
+
+    An unstable run has P = M̄ whatever M is (M beyond the critical clearing time is
+    not a measure of proximity to instability; the paper caps it).
+    """
+    t = np.asarray(t)
+    t_end = t_clear + opts.T
+    start = int(np.searchsorted(t, t_clear, side="right")) - 1
+    start = max(start, 0)
+    stop = int(np.searchsorted(t, t_end, side="left"))
+    tt = t[start:stop + 1].astype(float)
+    w = omega[start:stop + 1]
+    vv = v[start:stop + 1]
+    complete = t[-1] >= t_end - 1e-9
+    if len(tt) and tt[-1] > t_end:      # cut the last interval at tf + T
+        k = len(tt) - 1
+        s = (t_end - tt[k - 1]) / (tt[k] - tt[k - 1])
+        w = np.concatenate([w[:k], (w[k - 1] + s * (w[k] - w[k - 1]))[None]])
+        vv = np.concatenate([vv[:k], (vv[k - 1] + s * (vv[k] - vv[k - 1]))[None]])
+        tt = np.concatenate([tt[:k], [t_end]])
+    a = 1.0 - np.exp(-(tt - t_clear) / opts.tau)
+    fw = opts.alpha * np.sum((w - w.mean(axis=1, keepdims=True)) ** 2, axis=1) * a
+    fv = np.sum(((vv - v0) / v0) ** 2, axis=1) * a
+    mf = float(np.trapezoid(fw, tt) / opts.T) if len(tt) > 1 else 0.0
+    mv = float(np.trapezoid(fv, tt) / opts.T) if len(tt) > 1 else 0.0
+    m = mf + mv
+    pen = min(m, opts.m_bar) if stable else opts.m_bar
+    return MetricValue(m, mf, mv, pen, bool(complete))

@@ -1,0 +1,167 @@
+"""HDF5 result files: provenance, exclusive writing, crash-safe incremental output.
+
+Every file carries root attributes ``pfscreen_version``, ``command``, ``created``
+(UTC), ``kind`` (simulate/screen/optimize/sweep), ``options`` (JSON), ``case_name``,
+``case_text`` (the YAML that made it), ``status`` (``incomplete`` until the run ends,
+then ``complete``). Results are flushed as they finish, so a run that is interrupted
+leaves a readable file with everything finished so far.
+
+Only one process may write a result file at a time: a lock file ``OUT.h5.lock`` is
+held with ``flock`` for the duration of the run, and an existing file is never
+replaced unless ``overwrite`` (or resumed with ``resume``).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import fcntl
+import json
+import os
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from . import __version__
+from .errors import OutputError
+
+
+class ResultFile:
+    """A result file open for writing, as a context manager."""
+
+    def __init__(self, path: str | Path, kind: str, *, overwrite: bool = False,
+                 resume: bool = False, options: dict | None = None, case=None,
+                 extra_inputs: dict | None = None):
+        self.path = Path(path)
+        self.kind = kind
+        self.overwrite, self.resume = overwrite, resume
+        self.options = options or {}
+        self.case = case
+        self.extra_inputs = extra_inputs or {}
+        self._lock_fd = None
+        self.h5: h5py.File | None = None
+        self.resumed = False
+
+    def __enter__(self) -> "ResultFile":
+        self.path.parent.mkdir(parents=True, exist_ok=True) if str(self.path.parent) else None
+        lock = Path(str(self.path) + ".lock")
+        fd = os.open(lock, os.O_CREAT | os.O_RDWR, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise OutputError(f"{self.path}: another pfscreen run is writing this file "
+                              f"(lock {lock} is held); wait for it or choose another -o") from None
+        self._lock_fd = fd
+        try:
+            self._open()
+        except BaseException:
+            self._unlock()
+            raise
+        return self
+
+    def _open(self):
+        exists = self.path.exists()
+        if exists and self.resume:
+            try:
+                self.h5 = h5py.File(self.path, "a")
+            except OSError as exc:
+                raise OutputError(f"{self.path}: cannot resume, the file is not readable HDF5 ({exc})") from None
+            if self.h5.attrs.get("kind") != self.kind:
+                k = self.h5.attrs.get("kind")
+                self.h5.close()
+                raise OutputError(f"{self.path}: cannot resume, the file holds a {k!r} run, not {self.kind!r}")
+            self.resumed = True
+            self.h5.attrs["status"] = "incomplete"
+            return
+        if exists and not self.overwrite:
+            raise OutputError(f"{self.path}: file exists; pass --overwrite to replace it"
+                              + (" or --resume to finish it" if self.kind != "simulate" else ""))
+        self.h5 = h5py.File(self.path, "w", libver="latest")
+        a = self.h5.attrs
+        a["pfscreen_version"] = __version__
+        a["kind"] = self.kind
+        a["command"] = " ".join(sys.argv)
+        a["created"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+        a["options"] = json.dumps(self.options, sort_keys=True, default=_json_default)
+        a["status"] = "incomplete"
+        if self.case is not None:
+            a["case_name"] = self.case.name
+            a["case_file"] = str(self.case.file)
+            a["case_text"] = self.case.text
+            a["case_scale"] = self.case.scale
+        for k, v in self.extra_inputs.items():
+            a[k] = v
+        self.h5.flush()
+
+    def flush(self):
+        self.h5.flush()
+
+    def finish(self, status: str = "complete"):
+        self.h5.attrs["status"] = status
+        self.h5.attrs["finished"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+        self.h5.flush()
+
+    def _unlock(self):
+        if self._lock_fd is not None:
+            try:
+                fcntl.flock(self._lock_fd, fcntl.LOCK_UN)
+            finally:
+                os.close(self._lock_fd)
+                self._lock_fd = None
+
+    def __exit__(self, exc_type, exc, tb):
+        try:
+            if self.h5 is not None:
+                if exc_type is not None:
+                    self.h5.attrs["status"] = "incomplete"
+                    self.h5.attrs["interrupted_by"] = exc_type.__name__
+                self.h5.flush()
+                self.h5.close()
+        finally:
+            self._unlock()
+        return False
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+def write_trajectory(group: h5py.Group, res, system, compression: str | None = None) -> None:
+    """Datasets of one simulation run: t, delta, omega, v, theta, p_branch, pm, efd,
+    with names and units as attributes."""
+    kw = {"compression": compression} if compression else {}
+    gen = np.array(system.gen_names, dtype=h5py.string_dtype())
+    bus = np.array([str(b) for b in system.net.bus_ids], dtype=h5py.string_dtype())
+    br = np.array(system.net.branch_names, dtype=h5py.string_dtype())
+    spec = [("t", res.t, "s", None), ("delta", res.delta, "rad", "generators"),
+            ("omega", res.omega, "pu (synchronous speed)", "generators"),
+            ("v", res.v, "pu", "buses"), ("theta", res.theta, "rad", "buses"),
+            ("p_branch", res.p_branch, "pu on system base, entering at the from end", "branches"),
+            ("pm", res.pm, "pu on system base", "generators"),
+            ("efd", res.efd, "pu (field voltage)", "generators")]
+    for name, data, unit, cols in spec:
+        d = group.create_dataset(name, data=data, **kw)
+        d.attrs["unit"] = unit
+        if cols:
+            d.attrs["columns"] = cols
+    group.attrs["generators"] = gen
+    group.attrs["buses"] = bus
+    group.attrs["branches"] = br
+    group.attrs["branch_from"] = system.net.bus_ids[system.net.f]
+    group.attrs["branch_to"] = system.net.bus_ids[system.net.t]
+    group.attrs["status"] = res.status
+    group.attrs["message"] = res.message
+    group.attrs["t_clear"] = res.t_clear
+    if res.fault is not None:
+        group.attrs["fault_bus"] = res.fault.bus
+        group.attrs["fault_duration"] = res.fault.duration
+    group.attrs["summary"] = json.dumps(res.summary(), default=_json_default)
+    for k, v in res.summary().items():
+        if isinstance(v, (int, float, bool, str)) and v is not None:
+            group.attrs[k] = v
