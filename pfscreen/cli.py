@@ -14,6 +14,7 @@ import math
 import sys
 
 import click
+import numpy as np
 
 from . import __version__
 from .errors import InputError, OutputError, PowerFlowError
@@ -203,6 +204,227 @@ def _print_simulation(s: dict) -> None:
     if s.get("output"):
         t.add_row("output", s["output"])
     Console().print(t)
+
+
+class Progress:
+    """A rich progress bar on stderr; silent when stderr is not a terminal or --quiet."""
+
+    def __init__(self, total: int, label: str, quiet: bool):
+        self.bar = None
+        if not quiet and sys.stderr.isatty():
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress as P, TimeElapsedColumn, TextColumn
+            self.bar = P(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                         TimeElapsedColumn(), console=Console(stderr=True), transient=True)
+            self.bar.start()
+            self.task = self.bar.add_task(label, total=total)
+
+    def advance(self, n: int = 1, label: str | None = None):
+        if self.bar is not None:
+            self.bar.update(self.task, advance=n, **({"description": label} if label else {}))
+
+    def total(self, total: int):
+        if self.bar is not None:
+            self.bar.update(self.task, total=total)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.stop()
+
+
+def install_sigterm():
+    """SIGTERM (a cron timeout, kill) ends the run like Ctrl-C: results so far are kept."""
+    import signal
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, handler)
+
+
+def open_output(output, kind, overwrite, resume, options, case, extra=None):
+    from .storage import ResultFile
+    if resume and not output:
+        raise InputError("--resume needs the output file (-o) of the run to finish", None, "--resume")
+    return ResultFile(output, kind, overwrite=overwrite, resume=resume, options=options, case=case,
+                      extra_inputs=extra or {})
+
+
+@main.command()
+@click.argument("case_name", metavar="CASE")
+@click.argument("faults_name", metavar="FAULTS")
+@click.option("-j", "--jobs", type=int, default=None, help="Worker processes (default min(2, CPUs)).")
+@click.option("--cct", "do_cct", is_flag=True, help="Find each contingency's critical clearing time by bisection.")
+@click.option("--cct-tol", type=float, default=1e-3, show_default=True, help="CCT tolerance, s.")
+@click.option("--scan", metavar="START:STOP:STEP", help="Penalty against fault duration for each contingency.")
+@click.option("--calibrate-thresholds", is_flag=True,
+              help="Set each P̄ to the penalty at --calibrate-fraction × its CCT; write them to --write-faults.")
+@click.option("--calibrate-fraction", type=float, default=0.9, show_default=True)
+@click.option("--write-faults", type=click.Path(dir_okay=False),
+              help="Fault file to write with the calibrated thresholds (default FAULTS-calibrated.yaml here).")
+@click.option("--save-trajectories", type=click.Choice(["none", "violations", "all"]), default="none",
+              show_default=True)
+@click.option("-o", "--output", type=click.Path(dir_okay=False), help="HDF5 result file.")
+@click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
+@click.option("--resume", is_flag=True, help="Finish an interrupted run in -o without redoing finished work.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
+@common_case_options
+@guarded
+def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresholds, calibrate_fraction,
+           write_faults, save_trajectories, output, overwrite, resume, quiet, gains_file, scale, step,
+           alpha, T, tau, m_bar, as_json):
+    """Screen every contingency of FAULTS: penalties, margins, P_sys (exit 3 if any margin is violated)."""
+    from pathlib import Path
+
+    from .contingencies import load_contingencies, write_contingencies
+    from .integrator import Options
+    from .screening import parse_scan
+    from .screening import screen as run_screen
+    for n, v in (("--step", step), ("--cct-tol", cct_tol), ("--window", T), ("--tau", tau), ("--m-bar", m_bar)):
+        check_positive(n, v)
+    if jobs is not None and jobs < 1:
+        raise InputError(f"must be at least 1, got {jobs}", None, "--jobs")
+    if not 0 < calibrate_fraction < 1:
+        raise InputError("must be between 0 and 1", None, "--calibrate-fraction")
+    case, _ = prepare_case(case_name, gains_file, scale)
+    cset = load_contingencies(faults_name)
+    cset.check_against(case)
+    scan_d = parse_scan(scan) if scan else None
+    mopts = metric_options(case, alpha, T, tau, m_bar)
+    opts = Options(h=step)
+    gains = list(case.gains().values())
+    options = {"step": step, "scale": case.scale, "metric": mopts.__dict__, "gains": case.gains(),
+               "cct": do_cct, "cct_tol": cct_tol, "scan": scan, "calibrate": calibrate_thresholds,
+               "calibrate_fraction": calibrate_fraction, "save_trajectories": save_trajectories}
+    install_sigterm()
+    n_work = len(cset) * (1 + (do_cct or calibrate_thresholds) + calibrate_thresholds
+                          + (len(scan_d) if scan_d is not None else 0))
+    prog = Progress(n_work, "screening", quiet)
+    rf = None
+    done = {}
+    try:
+        if output:
+            from .storage import check_resume_digest, inputs_digest, load_work
+            rf = open_output(output, "screen", overwrite, resume, options, case,
+                             {"faults_file": cset.file, "faults_text": cset.text}).__enter__()
+            check_resume_digest(rf, inputs_digest(case.text, case.scale, cset.text, case.gains(), options))
+            done = load_work(rf)
+            prog.advance(len(done))
+        res = run_screen(case, cset, gains=gains, jobs=jobs, cct=do_cct, cct_tol=cct_tol, scan=scan_d,
+                         calibrate=calibrate_thresholds, calibrate_fraction=calibrate_fraction,
+                         keep_trajectories=save_trajectories, done=done,
+                         on_result=lambda k, r: _screen_saved(rf, k, r, cset, save_trajectories, prog),
+                         options=opts, metric=mopts)
+        if rf is not None:
+            _write_screen(rf, res)
+            rf.finish()
+    finally:
+        prog.close()
+        if rf is not None:
+            rf.__exit__(*sys.exc_info())
+    summary = res.summary()
+    summary.update({"case": case.name, "faults": str(cset.file), "scale": case.scale, "gains": case.gains(),
+                    "output": output})
+    if calibrate_thresholds:
+        wf = write_faults or f"{Path(cset.file).stem}-calibrated.yaml"
+        cmd = " ".join(["pfscreen"] + sys.argv[1:])
+        write_contingencies(wf, cset, [c.threshold for c in res.contingencies],
+                            comment=f"Thresholds calibrated by: {cmd}\n"
+                                    f"Rule: P̄ = penalty of the fault cleared at {calibrate_fraction:g} × its CCT "
+                                    f"(case {case.name}, scale {case.scale:g}).\n"
+                                    + "CCTs (s): " + ", ".join(f"{c.name} {c.cct:.3f}" for c in res.contingencies))
+        summary["calibrated_faults_file"] = wf
+    if as_json:
+        emit_json(summary)
+    else:
+        _print_screen(summary, do_cct or calibrate_thresholds)
+    sys.exit(EXIT_OK if res.all_within else EXIT_VIOLATION)
+
+
+def _screen_saved(rf, key, result, cset, save_trajectories, prog):
+    prog.advance()
+    if rf is None:
+        return
+    from .storage import save_work, write_trajectory
+    traj = result.pop("trajectory", None) if isinstance(result, dict) else None
+    if traj is not None and key[0] == "base":
+        c = cset.items[key[1]]
+        violated = result.get("status") != "ok" or (c.threshold is not None and result["penalty"] > c.threshold)
+        if save_trajectories == "all" or violated:
+            g = rf.h5.require_group("trajectories")
+            if c.name in g:
+                del g[c.name]
+            from .simulation import Simulator  # noqa: F401 - system metadata below
+            write_trajectory(g.create_group(c.name), traj, _system_meta(rf, traj), compression="gzip")
+    save_work(rf, key, result)
+
+
+class _Meta:
+    """Names for write_trajectory when only a result (not its Simulator) is at hand."""
+
+    def __init__(self, case):
+        from .network import Network
+        self.gen_names = [g.name for g in case.generators]
+        self.net = Network.from_case(case)
+
+
+def _system_meta(rf, traj):
+    if not hasattr(rf, "_meta"):
+        rf._meta = _Meta(rf.case)
+    return rf._meta
+
+
+def _write_screen(rf, res):
+    from .storage import write_table
+    g = rf.h5.require_group("contingencies")
+    write_table(g, [c.as_dict() for c in res.contingencies])
+    g.attrs["p_sys"] = res.p_sys
+    g.attrs["S"] = json.dumps(res.stable_set)
+    g.attrs["U"] = json.dumps(res.unstable_set)
+    g.attrs["thresholds_calibrated"] = res.calibrated
+    rf.h5.attrs["p_sys"] = res.p_sys
+    if res.scans:
+        sg = rf.h5.require_group("scans")
+        for name, sc in res.scans.items():
+            if name in sg:
+                del sg[name]
+            s = sg.create_group(name)
+            s.create_dataset("durations", data=sc["durations"]).attrs["unit"] = "s"
+            s.create_dataset("penalty", data=sc["penalty"])
+            s.create_dataset("metric", data=sc["metric"])
+            s.create_dataset("status", data=np.array(sc["status"], dtype=h5py_str()))
+            c = next(c for c in res.contingencies if c.name == name)
+            s.attrs["cct"] = c.cct
+            s.attrs["threshold"] = c.threshold
+    rf.flush()
+
+
+def h5py_str():
+    import h5py
+    return h5py.string_dtype()
+
+
+def _print_screen(s: dict, with_cct: bool) -> None:
+    from rich.console import Console
+    from rich.table import Table
+    t = Table(title=f"pfscreen screen {s['case']} {s['faults']} (scale {s['scale']:g})")
+    cols = ["name", "bus", "duration s", "M", "M freq", "M volt", "P", "P̄", "P − P̄", "status", "spread °"]
+    if with_cct:
+        cols.append("CCT s")
+    for c in cols:
+        t.add_column(c, justify="left" if c in ("name", "status") else "right")
+    for c in s["contingencies"]:
+        st = c["status"] + (f": {c['message']}" if c["status"] == "failed" and c["message"] else "")
+        row = [c["name"], str(c["bus"]), f"{c['duration']:g}", f"{c['metric']:.5f}", f"{c['metric_frequency']:.5f}",
+               f"{c['metric_voltage']:.5f}", f"{c['penalty']:.5f}", f"{c['threshold']:.5f}", f"{c['margin']:+.5f}",
+               st, f"{c['max_angle_spread_deg']:.1f}"]
+        if with_cct:
+            row.append(f"{c['cct']:.3f}")
+        t.add_row(*row)
+    con = Console(width=None if sys.stdout.isatty() else 160)
+    con.print(t)
+    con.print(f"P_sys = {s['p_sys']:.6g}   S (within margin): {', '.join(s['S']) or '-'}   "
+              f"U (approaching instability): {', '.join(s['U']) or '-'}"
+              + (f"   failed: {', '.join(s['failed'])}" if s["failed"] else ""))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -65,7 +65,7 @@ class ResultFile:
         exists = self.path.exists()
         if exists and self.resume:
             try:
-                self.h5 = h5py.File(self.path, "a")
+                self.h5 = h5py.File(self.path, "a", locking=False)
             except OSError as exc:
                 raise OutputError(f"{self.path}: cannot resume, the file is not readable HDF5 ({exc})") from None
             if self.h5.attrs.get("kind") != self.kind:
@@ -78,7 +78,11 @@ class ResultFile:
         if exists and not self.overwrite:
             raise OutputError(f"{self.path}: file exists; pass --overwrite to replace it"
                               + (" or --resume to finish it" if self.kind != "simulate" else ""))
-        self.h5 = h5py.File(self.path, "w", libver="latest")
+        # default (earliest) file format: no write-consistency flags, so a file whose
+        # writer was killed still opens
+        # HDF5's own lock is off: our flock guards writers, and readers may look at a
+        # running job's file
+        self.h5 = h5py.File(self.path, "w", locking=False)
         a = self.h5.attrs
         a["pfscreen_version"] = __version__
         a["kind"] = self.kind
@@ -165,3 +169,75 @@ def write_trajectory(group: h5py.Group, res, system, compression: str | None = N
     for k, v in res.summary().items():
         if isinstance(v, (int, float, bool, str)) and v is not None:
             group.attrs[k] = v
+
+
+# ---------------------------------------------------------------------------------
+# work units (for --resume) and result tables
+
+def inputs_digest(*parts) -> str:
+    """A digest of everything that determines a run's numbers (checked on --resume)."""
+    import hashlib
+    h = hashlib.sha256()
+    for p in parts:
+        h.update(json.dumps(p, sort_keys=True, default=_json_default).encode())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def check_resume_digest(rf: ResultFile, digest: str) -> None:
+    if rf.resumed:
+        old = rf.h5.attrs.get("inputs_digest")
+        if old != digest:
+            raise OutputError(f"{rf.path}: cannot resume: the file was made from other inputs or options "
+                              "(case, faults, gains, scale or options differ); use --overwrite to start again")
+    else:
+        rf.h5.attrs["inputs_digest"] = digest
+
+
+def save_work(rf: ResultFile, key: tuple, result: dict) -> None:
+    """Store one finished work unit's summary (JSON) and flush."""
+    g = rf.h5.require_group("work")
+    r = {k: v for k, v in result.items() if k != "trajectory"}
+    g.attrs["/".join(map(str, key))] = json.dumps(r, default=_json_default)
+    rf.h5.flush()
+
+
+def load_work(rf: ResultFile) -> dict:
+    if "work" not in rf.h5:
+        return {}
+    out = {}
+    for k, v in rf.h5["work"].attrs.items():
+        parts = k.split("/")
+        key = (parts[0],) + tuple(int(p) for p in parts[1:])
+        out[key] = json.loads(v)
+    return out
+
+
+TABLE_FIELDS = ("name", "bus", "duration", "threshold", "metric", "metric_frequency", "metric_voltage",
+                "penalty", "margin", "status", "message", "max_angle_spread_deg", "cct")
+
+
+def write_table(group: h5py.Group, rows: list[dict]) -> None:
+    """A column-per-dataset table (replaced whole)."""
+    for f in TABLE_FIELDS:
+        if f in group:
+            del group[f]
+        vals = [r[f] for r in rows]
+        if isinstance(vals[0], str) or f in ("name", "status", "message"):
+            group.create_dataset(f, data=np.array([str(v) for v in vals], dtype=h5py.string_dtype()))
+        elif f == "bus":
+            group.create_dataset(f, data=np.array(vals, dtype=np.int64))
+        else:
+            group.create_dataset(f, data=np.array(vals, dtype=float))
+    units = {"duration": "s", "cct": "s", "max_angle_spread_deg": "deg"}
+    for f, u in units.items():
+        group[f].attrs["unit"] = u
+
+
+def read_table(group: h5py.Group) -> list[dict]:
+    cols = {}
+    for f in TABLE_FIELDS:
+        d = group[f][()]
+        cols[f] = [v.decode() if isinstance(v, bytes) else v for v in d.tolist()]
+    n = len(cols["name"])
+    return [{f: cols[f][i] for f in TABLE_FIELDS} for i in range(n)]

@@ -1,0 +1,219 @@
+"""Running many independent simulations: a process pool that survives crashes.
+
+Each worker loads the case once (in its initializer) and keeps one ``Simulator`` per
+load scale, so start-up and power-flow work happen once per worker, not per task.
+Tasks are plain tuples; results come back in task order, whatever the worker count,
+and every simulation is computed by the same code from the same inputs, so results
+are bit-identical for any ``jobs``.
+
+A task that raises is returned as a failed result with its reason. A task that kills
+its worker (segfault, out of memory, ``kill -9``) breaks the pool: the tasks that were
+in flight are then re-run one at a time in a fresh single-worker pool, so the culprit
+is identified and recorded as failed and the innocent ones still finish.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Callable
+
+import numpy as np
+
+from .errors import PowerFlowError
+
+_W: dict = {}
+
+
+def default_jobs() -> int:
+    return max(1, min(2, os.cpu_count() or 1))
+
+
+# ---------------------------------------------------------------------------------
+# worker side
+
+def _init_worker(case, options, metric, ignore_sigint=True):
+    if ignore_sigint:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent handles Ctrl-C
+    _W.clear()
+    _W.update(case=case, options=options, metric=metric, sims={})
+
+
+def _simulator(scale: float):
+    from .simulation import Simulator
+    sims = _W["sims"]
+    if scale not in sims:
+        case = _W["case"] if scale == _W["case"].scale else _W["case"].scaled(scale)
+        try:
+            sims[scale] = Simulator(case, _W["options"], _W["metric"])
+        except PowerFlowError as exc:
+            sims[scale] = exc
+    sim = sims[scale]
+    if isinstance(sim, Exception):
+        raise sim
+    return sim
+
+
+def run_task(task: tuple) -> dict:
+    """Execute one task in this process. Never raises: failures come back as results."""
+    kind = task[0]
+    try:
+        if kind == "sim":
+            return _task_sim(*task[1:])
+        if kind == "cct":
+            return _task_cct(*task[1:])
+        if kind == "crash":          # for tests of crash isolation
+            os._exit(13)
+        raise ValueError(f"unknown task kind {kind!r}")
+    except PowerFlowError as exc:
+        return {"status": "failed", "message": f"no power-flow solution: {exc}"}
+    except Exception as exc:  # noqa: BLE001 - recorded, the run goes on
+        return {"status": "failed", "message": f"{type(exc).__name__}: {exc}"}
+
+
+def _task_sim(scale, bus, duration, x, gains, keep=False, t_end=None):
+    from .simulation import Fault
+    sim = _simulator(scale)
+    sim.set_gains(np.asarray(gains, dtype=float))
+    res = sim.run(Fault(bus, duration, x=x), t_end=t_end, keep=keep)
+    out = res.summary()
+    if keep:
+        out["trajectory"] = res
+    return out
+
+
+def _task_cct(scale, bus, x, gains, start, tol, max_duration):
+    """Critical clearing time by bisection on the fault duration (loss of synchronism)."""
+    from .simulation import Fault
+    sim = _simulator(scale)
+    sim.set_gains(np.asarray(gains, dtype=float))
+    n = 0
+
+    def stable(d):
+        nonlocal n
+        n += 1
+        r = sim.run(Fault(bus, d, x=x), keep=False)
+        if r.status == "newton_failed":
+            raise RuntimeError(f"simulation failed at duration {d:.4f} s: {r.message}")
+        return r.stable
+
+    lo, hi = 0.0, None
+    d = start
+    if stable(d):
+        lo = d
+        while hi is None:
+            d = min(d * 1.5, max_duration)
+            if stable(d):
+                lo = d
+                if d >= max_duration:
+                    return {"status": "ok", "cct": float("inf"), "simulations": n,
+                            "message": f"stable up to {max_duration:g} s"}
+            else:
+                hi = d
+    else:
+        hi = d
+        while True:
+            d = d / 1.5
+            if d < tol:
+                return {"status": "ok", "cct": 0.0, "simulations": n,
+                        "message": "unstable even for the shortest fault"}
+            if stable(d):
+                lo = d
+                break
+            hi = d
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if stable(mid):
+            lo = mid
+        else:
+            hi = mid
+    return {"status": "ok", "cct": lo, "cct_upper": hi, "simulations": n, "message": ""}
+
+
+# ---------------------------------------------------------------------------------
+# parent side
+
+class Pool:
+    """A pool of ``jobs`` worker processes for one case (``jobs=0``: run in-process)."""
+
+    def __init__(self, case, options=None, metric=None, jobs: int | None = None):
+        from .integrator import Options
+        self.case = case
+        self.options = options or Options()
+        self.metric = metric or case.metric
+        self.jobs = default_jobs() if jobs is None else jobs
+        self._ex: ProcessPoolExecutor | None = None
+        self.tasks_run = 0
+        self.crashes = 0
+
+    def _executor(self, workers: int) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+                                   initargs=(self.case, self.options, self.metric))
+
+    def __enter__(self):
+        if self.jobs == 0:
+            _init_worker(self.case, self.options, self.metric, ignore_sigint=False)
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def close(self):
+        if self._ex is not None:
+            self._ex.shutdown(wait=False, cancel_futures=True)
+            self._ex = None
+
+    def map(self, tasks: list[tuple], on_result: Callable[[int, dict], None] | None = None) -> list[dict]:
+        """Run ``tasks``; return their results in order. ``on_result(i, r)`` is called
+        as each finishes (in completion order) - the place to save and report progress."""
+        results: list[dict | None] = [None] * len(tasks)
+
+        def done(i, r):
+            results[i] = r
+            self.tasks_run += 1
+            if on_result is not None:
+                on_result(i, r)
+
+        if self.jobs == 0:
+            for i, t in enumerate(tasks):
+                done(i, run_task(t))
+            return results
+        pending = deque(range(len(tasks)))
+        isolate: deque[int] = deque()
+        while pending or isolate:
+            if isolate:
+                i = isolate.popleft()
+                ex = self._executor(1)
+                try:
+                    done(i, ex.submit(run_task, tasks[i]).result())
+                except BrokenProcessPool:
+                    self.crashes += 1
+                    done(i, {"status": "failed", "message": "the worker process died running this contingency"})
+                finally:
+                    ex.shutdown(wait=True, cancel_futures=True)
+                continue
+            if self._ex is None:
+                self._ex = self._executor(self.jobs)
+            inflight = {}
+            try:
+                while pending or inflight:
+                    while pending and len(inflight) < 2 * self.jobs:
+                        i = pending.popleft()
+                        inflight[self._ex.submit(run_task, tasks[i])] = i
+                    fin, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                    for f in fin:
+                        r = f.result()          # raises BrokenProcessPool if the worker died
+                        done(inflight.pop(f), r)
+            except BrokenProcessPool:
+                self.crashes += 1
+                isolate.extend(sorted(inflight.values()))
+                self._ex.shutdown(wait=False, cancel_futures=True)
+                self._ex = None
+            except BaseException:
+                self.close()
+                raise
+        return results

@@ -1,0 +1,210 @@
+"""Contingency screening (the paper's Sec. III-A/B): penalties, margins, P_sys, CCTs.
+
+>>> from pfscreen import load_case
+>>> from pfscreen.contingencies import load_contingencies
+>>> from pfscreen.screening import screen
+>>> res = screen(load_case("ieee11"), load_contingencies("ieee11-faults"), jobs=2)
+>>> res.p_sys, [c.status for c in res.contingencies]
+
+Statuses: ``within_margin`` (P ≤ P̄), ``margin_violated`` (P > P̄, still stable),
+``unstable`` (loss of synchronism; P = M̄), ``failed`` (no solution, with the reason).
+S is the set within margin; U the rest that ran (approaching or past instability).
+
+Thresholds P̄ come from the fault file, or from ``calibrate``: P̄_i is the penalty of
+the same fault cleared at ``fraction`` × its critical clearing time (default 0.9),
+at the operating point and gains being screened. Below its CCT the penalty grows
+monotonically with the duration (the paper's Fig. 3), so "P_i > P̄_i" then means
+exactly "the fault's clearing time is within 10 % of critical": a margin in the unit
+planners already use. (A fraction of the penalty just before the CCT would depend on
+how finely the CCT is resolved, because P rises steeply there.)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .case import Case
+from .contingencies import Contingency, ContingencySet
+from .errors import InputError
+from .pool import Pool
+
+STATUSES = ("within_margin", "margin_violated", "unstable", "failed")
+
+
+@dataclass
+class ContingencyResult:
+    name: str
+    bus: int
+    duration: float
+    threshold: float
+    metric: float = math.nan
+    metric_frequency: float = math.nan
+    metric_voltage: float = math.nan
+    penalty: float = math.nan
+    margin: float = math.nan              # P - P̄
+    status: str = "failed"
+    message: str = ""
+    max_angle_spread_deg: float = math.nan
+    cct: float = math.nan
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class ScreenResult:
+    contingencies: list[ContingencyResult]
+    m_bar: float
+    scans: dict = field(default_factory=dict)    # name -> {"durations", "penalty", "metric", "status"}
+    simulations: int = 0
+    calibrated: bool = False
+
+    @property
+    def p_sys(self) -> float:
+        """Eq. 7: Σ max(0, P_i - P̄_i); a failed contingency counts as P_i = M̄."""
+        return float(sum(max(0.0, (c.penalty if c.status != "failed" else self.m_bar) - c.threshold)
+                         for c in self.contingencies))
+
+    @property
+    def stable_set(self) -> list[str]:
+        return [c.name for c in self.contingencies if c.status == "within_margin"]
+
+    @property
+    def unstable_set(self) -> list[str]:
+        return [c.name for c in self.contingencies if c.status in ("margin_violated", "unstable")]
+
+    @property
+    def all_within(self) -> bool:
+        return all(c.status == "within_margin" for c in self.contingencies)
+
+    def summary(self) -> dict:
+        return {"p_sys": self.p_sys, "all_within_margin": self.all_within,
+                "S": self.stable_set, "U": self.unstable_set,
+                "failed": [c.name for c in self.contingencies if c.status == "failed"],
+                "simulations": self.simulations, "thresholds_calibrated": self.calibrated,
+                "contingencies": [c.as_dict() for c in self.contingencies],
+                "scans": {k: {kk: list(map(float, vv)) if kk != "status" else list(vv)
+                              for kk, vv in v.items()} for k, v in self.scans.items()}}
+
+
+def classify(summary: dict, threshold: float) -> str:
+    if summary.get("status") == "ok":
+        return "within_margin" if summary["penalty"] <= threshold else "margin_violated"
+    if summary.get("status") == "unstable":
+        return "unstable"
+    return "failed"
+
+
+def fill(r: ContingencyResult, s: dict) -> None:
+    """Copy a simulation summary into a contingency result and classify it."""
+    r.message = s.get("message", "") or ""
+    if s.get("status") in ("ok", "unstable"):
+        for k in ("metric", "metric_frequency", "metric_voltage", "penalty", "max_angle_spread_deg"):
+            r.__dict__[k] = float(s[k])
+        r.margin = r.penalty - r.threshold
+    r.status = classify(s, r.threshold)
+
+
+def sim_task(scale: float, c: Contingency, gains, duration: float | None = None, keep=False) -> tuple:
+    return ("sim", scale, c.bus, c.duration if duration is None else duration, c.x, tuple(gains), keep)
+
+
+def parse_scan(text: str) -> np.ndarray:
+    try:
+        a, b, s = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise InputError(f"expected START:STOP:STEP in seconds, got {text!r}", None, "--scan") from None
+    if not (0 < a <= b and s > 0):
+        raise InputError("need 0 < START <= STOP and STEP > 0", None, "--scan")
+    n = int(math.floor((b - a) / s + 1e-9)) + 1
+    return np.round(a + s * np.arange(n), 10)
+
+
+def screen(case: Case, cset: ContingencySet, *, gains=None, jobs: int | None = None, pool: Pool | None = None,
+           cct: bool = False, cct_tol: float = 1e-3, cct_max: float = 2.0, scan: np.ndarray | None = None,
+           calibrate: bool = False, calibrate_fraction: float = 0.9, keep_trajectories: str = "none",
+           done: dict | None = None, on_result: Callable | None = None, options=None, metric=None) -> ScreenResult:
+    """Screen every contingency of ``cset`` on ``case``.
+
+    ``done`` maps work keys (("base", i), ("cct", i), ("cal", i), ("scan", i, k)) to
+    results already computed (for --resume); ``on_result(key, result)`` is called as
+    each piece finishes (to save it and report progress).
+    """
+    cset.check_against(case)
+    m = metric or case.metric
+    if not calibrate:
+        missing = [c.name for c in cset if c.threshold is None]
+        if missing:
+            raise InputError(f"no threshold for {', '.join(missing)}: set 'threshold' per contingency or in "
+                             "'defaults', or use --calibrate-thresholds", cset.file, "contingencies")
+    lam = np.zeros(0) if gains is None else np.asarray(gains, dtype=float)
+    done = dict(done or {})
+    own = pool is None
+    pool = pool or Pool(case, options, m, jobs)
+    results = [ContingencyResult(c.name, c.bus, c.duration, c.threshold if c.threshold is not None else math.nan)
+               for c in cset]
+    sims = 0
+
+    def run(keys_tasks):
+        nonlocal sims
+        keys = [k for k, _ in keys_tasks if k not in done]
+        tasks = [t for k, t in keys_tasks if k not in done]
+
+        def cb(i, r):
+            done[keys[i]] = r
+            if on_result is not None:
+                on_result(keys[i], r)
+        pool.map(tasks, cb)
+        for k, _ in keys_tasks:
+            r = done[k]
+            sims += int(r.get("simulations", 1))
+
+    gl = lam if len(lam) else np.zeros(len(case.gain_names()))
+    keep_base = keep_trajectories != "none"
+    try:
+        if own:
+            pool.__enter__()
+        run([(("base", i), sim_task(case.scale, c, gl, keep=keep_base)) for i, c in enumerate(cset)])
+        if cct or calibrate:
+            run([(("cct", i), ("cct", case.scale, c.bus, c.x, tuple(gl), c.duration, cct_tol, cct_max))
+                 for i, c in enumerate(cset)])
+            for i in range(len(cset)):
+                r = done[("cct", i)]
+                results[i].cct = r.get("cct", math.nan) if r.get("status") == "ok" else math.nan
+        if calibrate:
+            cal = []
+            for i, c in enumerate(cset):
+                cc = results[i].cct
+                if math.isfinite(cc) and cc > 0:
+                    cal.append((("cal", i), sim_task(case.scale, c, gl, duration=round(calibrate_fraction * cc, 6))))
+            run(cal)
+            for i, c in enumerate(cset):
+                r = done.get(("cal", i))
+                if r is not None and r.get("status") == "ok":
+                    results[i].threshold = float(r["penalty"])
+                else:
+                    # stable beyond cct_max (or no CCT): the cap is the only margin left
+                    results[i].threshold = m.m_bar
+        if scan is not None:
+            run([(("scan", i, k), sim_task(case.scale, c, gl, duration=float(d)))
+                 for i, c in enumerate(cset) for k, d in enumerate(scan)])
+    finally:
+        if own:
+            pool.__exit__(None, None, None)
+    for i in range(len(cset)):
+        fill(results[i], done[("base", i)])
+    out = ScreenResult(results, m.m_bar, simulations=sims, calibrated=calibrate)
+    if scan is not None:
+        for i, c in enumerate(cset):
+            rs = [done[("scan", i, k)] for k in range(len(scan))]
+            out.scans[c.name] = {
+                "durations": np.asarray(scan, dtype=float),
+                "penalty": np.array([r.get("penalty", math.nan) for r in rs], dtype=float),
+                "metric": np.array([r.get("metric", math.nan) for r in rs], dtype=float),
+                "status": [r.get("status", "failed") for r in rs],
+            }
+    return out
