@@ -427,5 +427,163 @@ def _print_screen(s: dict, with_cct: bool) -> None:
               + (f"   failed: {', '.join(s['failed'])}" if s["failed"] else ""))
 
 
+def parse_bounds(text):
+    try:
+        lo, hi = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise InputError(f"expected LO:HI, got {text!r}", None, "--bounds") from None
+    if not lo < hi:
+        raise InputError("LO must be below HI", None, "--bounds")
+    return lo, hi
+
+
+@main.command()
+@click.argument("case_name", metavar="CASE")
+@click.argument("faults_name", metavar="FAULTS")
+@click.option("-j", "--jobs", type=int, default=None, help="Worker processes (default min(2, CPUs)).")
+@click.option("--warm-start", type=click.Path(dir_okay=False),
+              help="Start from these gains (gains YAML or an optimize/sweep result .h5).")
+@click.option("--bounds", default=None, metavar="LO:HI", help="Bounds on every gain (default -5:5).")
+@click.option("--max-iterations", type=int, default=40, show_default=True,
+              help="Objective evaluations per optimization stage.")
+@click.option("--max-simulations", type=int, default=20000, show_default=True, help="Simulation budget.")
+@click.option("--fd-step", type=float, default=5e-3, show_default=True, help="Finite-difference step on λ.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False), help="HDF5 result file (gains YAML beside it).")
+@click.option("--gains-out", type=click.Path(dir_okay=False), help="Gains YAML to write (default OUT.gains.yaml).")
+@click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress display.")
+@common_case_options
+@guarded
+def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, max_simulations, fd_step,
+             output, gains_out, overwrite, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json):
+    """Optimize the power-flow feedback gains until P_sys = 0 (exit 3 if not reached)."""
+    from .contingencies import load_contingencies
+    from .gains import load_gains, write_gains
+    from .integrator import Options
+    from .optimization import DEFAULT_BOUND, OptimizeOptions
+    from .optimization import optimize as run_opt
+    for n, v in (("--step", step), ("--fd-step", fd_step), ("--window", T), ("--tau", tau), ("--m-bar", m_bar)):
+        check_positive(n, v)
+    if jobs is not None and jobs < 1:
+        raise InputError(f"must be at least 1, got {jobs}", None, "--jobs")
+    if gains_file and warm_start:
+        raise InputError("give --gains or --warm-start, not both", None, "--warm-start")
+    case, _ = prepare_case(case_name, gains_file or warm_start, scale)
+    if not case.gain_names():
+        raise InputError("the case has no monitored branches, so there are no gains to optimize", case.file,
+                         "generators[].governor.monitored")
+    cset = load_contingencies(faults_name)
+    cset.check_against(case)
+    missing = [c.name for c in cset if c.threshold is None]
+    if missing:
+        raise InputError(f"no threshold for {', '.join(missing)} (calibrate them with screen "
+                         "--calibrate-thresholds)", cset.file, "contingencies")
+    lo, hi = parse_bounds(bounds) if bounds else (-DEFAULT_BOUND, DEFAULT_BOUND)
+    lam0 = np.array(list(case.gains().values()))
+    if np.any(lam0 < lo) or np.any(lam0 > hi):
+        raise InputError(f"the starting gains lie outside the bounds {lo:g}:{hi:g}", None, "--bounds")
+    oo = OptimizeOptions(bounds=(lo, hi), fd_step=fd_step, max_iterations=max_iterations,
+                         max_simulations=max_simulations)
+    mopts = metric_options(case, alpha, T, tau, m_bar)
+    options = {"step": step, "scale": case.scale, "metric": mopts.__dict__, "initial_gains": case.gains(),
+               "warm_start": warm_start, "bounds": [lo, hi], "fd_step": fd_step,
+               "max_iterations": max_iterations, "max_simulations": max_simulations}
+    install_sigterm()
+    quiet = quiet or not sys.stderr.isatty()
+    rf = open_output(output, "optimize", overwrite, False, options, case,
+                     {"faults_file": cset.file, "faults_text": cset.text}).__enter__() if output else None
+    names = case.gain_names()
+
+    def on_iter(rec):
+        if not quiet:
+            click.echo(f"  eval {rec['iteration']:3d}  P_sys {rec['p_sys']:.6f}  sims {rec['simulations']:5d}  "
+                       f"{rec['wall_s']:6.1f} s", err=True)
+        if rf is not None:
+            from .storage import append
+            g = rf.h5.require_group("iterations")
+            append(g, "iteration", rec["iteration"])
+            append(g, "lam", rec["lam"])
+            append(g, "p_sys", rec["p_sys"])
+            append(g, "surrogate", rec["surrogate"])
+            append(g, "simulations", rec["simulations"])
+            append(g, "wall_s", rec["wall_s"])
+            append(g, "active", json.dumps([cset.items[i].name for i in rec["active"]]), "str")
+            append(g, "durations", json.dumps(rec["durations"]), "str")
+            append(g, "penalties", json.dumps(list(map(float, rec["penalties"]))), "str")
+            append(g, "status", json.dumps(rec["status"]), "str")
+            rf.flush()
+
+    def on_event(ev):
+        if not quiet:
+            click.echo("  " + ", ".join(f"{k}: {v}" for k, v in ev.items() if k != "continuation"), err=True)
+        if rf is not None:
+            from .storage import _json_default, append
+            append(rf.h5.require_group("events"), "event", json.dumps(ev, default=_json_default), "str")
+            rf.flush()
+
+    try:
+        if rf is not None:
+            from .storage import write_gains_group
+            write_gains_group(rf.h5, names, lam0)
+        res = run_opt(case, cset, gains=lam0, jobs=jobs, opts=oo, on_iteration=on_iter, on_event=on_event,
+                      options=Options(h=step), metric=mopts)
+        final = np.array([res.gains[n] for n in names])
+        gpath = gains_out or (str(output)[:-3] + ".gains.yaml" if output and str(output).endswith(".h5")
+                              else (f"{output}.gains.yaml" if output else None))
+        if rf is not None:
+            from .storage import _json_default, write_gains_group, write_table
+            write_gains_group(rf.h5, names, lam0, final)
+            P, st = res.final_screen
+            rows = []
+            for i, c in enumerate(cset):
+                rows.append({"name": c.name, "bus": c.bus, "duration": c.duration, "threshold": c.threshold,
+                             "metric": float("nan"), "metric_frequency": float("nan"),
+                             "metric_voltage": float("nan"), "penalty": float(P[i]),
+                             "margin": float(P[i] - c.threshold),
+                             "status": ("within_margin" if P[i] <= c.threshold else
+                                        ("margin_violated" if st[i] == "ok" else st[i])),
+                             "message": "", "max_angle_spread_deg": float("nan"), "cct": float("nan")})
+            write_table(rf.h5.require_group("final_screen"), rows)
+            rf.h5.attrs["summary"] = json.dumps(res.summary(), default=_json_default)
+            rf.h5.attrs["p_sys"] = res.p_sys
+            rf.h5.attrs["converged"] = res.converged
+            rf.finish()
+        if gpath:
+            write_gains(gpath, res.gains, comment=f"pfscreen optimize {case.name} {cset.file} (scale {case.scale:g}); "
+                                                  f"P_sys = {res.p_sys:.6g}, {res.stop_reason}")
+    finally:
+        if rf is not None:
+            rf.__exit__(*sys.exc_info())
+    summary = res.summary()
+    summary.update({"case": case.name, "faults": str(cset.file), "scale": case.scale, "output": output,
+                    "gains_file": gpath, "initial_gains": dict(zip(names, lam0.tolist()))})
+    if as_json:
+        emit_json(summary)
+    else:
+        _print_optimize(summary)
+    sys.exit(EXIT_OK if res.converged else EXIT_VIOLATION)
+
+
+def _print_optimize(s):
+    from rich.console import Console
+    from rich.table import Table
+    con = Console(width=None if sys.stdout.isatty() else 160)
+    t = Table(title=f"pfscreen optimize {s['case']} (scale {s['scale']:g}): "
+                    f"{'P_sys = 0 reached' if s['converged'] else 'not converged: ' + s['stop_reason']}")
+    t.add_column("gain")
+    t.add_column("initial", justify="right")
+    t.add_column("final", justify="right")
+    for k, v in s["gains"].items():
+        t.add_row(k, f"{s['initial_gains'][k]:.4f}", f"{v:.4f}")
+    con.print(t)
+    con.print(f"P_sys = {s['p_sys']:.6g}; {s['iterations']} evaluations, {s['gradient_evaluations']} gradients, "
+              f"{s['simulations']} simulations, {s['wall_s']:.1f} s"
+              + (f"; gains written to {s['gains_file']}" if s.get("gains_file") else ""))
+    for r in s["rounds"]:
+        con.print(f"round {r['round']}: active {', '.join(r['active'])}; stages: "
+                  + "; ".join(", ".join(f"{k} {v:.3f} s" for k, v in st["durations"].items())
+                              + (" ok" if st["feasible"] else f" failed ({st['reason']})") for st in r["continuation"]))
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -241,3 +241,30 @@ def read_table(group: h5py.Group) -> list[dict]:
         cols[f] = [v.decode() if isinstance(v, bytes) else v for v in d.tolist()]
     n = len(cols["name"])
     return [{f: cols[f][i] for f in TABLE_FIELDS} for i in range(n)]
+
+
+def append(group: h5py.Group, name: str, value, dtype=None) -> None:
+    """Append one row to a resizable dataset (created on first use)."""
+    v = np.asarray(value) if dtype is None else np.asarray(value, dtype=object if dtype == "str" else dtype)
+    if dtype == "str":
+        v = np.array([str(value)], dtype=h5py.string_dtype())[0:1]
+        if name not in group:
+            group.create_dataset(name, shape=(0,), maxshape=(None,), dtype=h5py.string_dtype(), chunks=True)
+        d = group[name]
+        d.resize((d.shape[0] + 1,))
+        d[-1] = v[0]
+        return
+    if name not in group:
+        group.create_dataset(name, shape=(0,) + v.shape, maxshape=(None,) + v.shape, dtype=v.dtype, chunks=True)
+    d = group[name]
+    d.resize((d.shape[0] + 1,) + d.shape[1:])
+    d[-1] = v
+
+
+def write_gains_group(h5: h5py.File, names, initial, final=None) -> None:
+    g = h5.require_group("gains")
+    g.attrs["names"] = np.array(list(names), dtype=h5py.string_dtype())
+    g.attrs["initial"] = np.asarray(initial, dtype=float)
+    g.attrs["unit"] = "pu power per pu power (system base)"
+    if final is not None:
+        g.attrs["final"] = np.asarray(final, dtype=float)
