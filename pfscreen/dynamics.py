@@ -259,7 +259,7 @@ class DynamicSystem:
         if gov.n:
             Sf, St = self.net.flows(V)
             P = np.where(self.mon_at_from, Sf.real[:, self.mon_branch], St.real[:, self.mon_branch])
-            u = (zs[:, sl["omega"]][:, self.v_gen] - 1.0) / gov.R + (P - self.P0) @ gov.Lam.T
+            u = gov.input(zs[:, sl["omega"]][:, self.v_gen], P - self.P0)
             pm[:, self.v_gen], _ = gov.output(zs[:, sl["x"]], u)
         return pm, vf
 

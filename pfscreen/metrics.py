@@ -42,6 +42,11 @@ def compute_metric(t, omega, v, v0, t_clear: float, opts: MetricOptions,
     tt = t[start:stop + 1].astype(float)
     w = omega[start:stop + 1]
     vv = v[start:stop + 1]
+    if len(tt) > 1 and tt[0] < t_clear:     # no sample at tf: start the window there
+        s = (t_clear - tt[0]) / (tt[1] - tt[0])
+        w = np.concatenate([(w[0] + s * (w[1] - w[0]))[None], w[1:]])
+        vv = np.concatenate([(vv[0] + s * (vv[1] - vv[0]))[None], vv[1:]])
+        tt = np.concatenate([[t_clear], tt[1:]])
     complete = t[-1] >= t_end - 1e-9
     if len(tt) and tt[-1] > t_end:      # cut the last interval at tf + T
         k = len(tt) - 1

@@ -41,8 +41,8 @@ class TG2Governors:
         self.Lam[self.owner, np.arange(len(self.lam))] = self.lam
 
     def input(self, omega, dP):
-        """Governor input u (Eq. 4) from rotor speeds and the flow deviations dP."""
-        return (omega - 1.0) / self.R + self.Lam @ dP
+        """Governor input u (Eq. 4) from rotor speeds (..., n) and flow deviations (..., nm)."""
+        return (omega - 1.0) / self.R + dP @ self.Lam.T
 
     def output(self, x, u):
         """Mechanical power pm (Eq. 2-3) and the mask where the limit is not active."""
