@@ -444,7 +444,7 @@ def parse_bounds(text):
 @click.option("--warm-start", type=click.Path(dir_okay=False),
               help="Start from these gains (gains YAML or an optimize/sweep result .h5).")
 @click.option("--bounds", default=None, metavar="LO:HI", help="Bounds on every gain (default -5:5).")
-@click.option("--max-iterations", type=int, default=40, show_default=True,
+@click.option("--max-iterations", type=int, default=60, show_default=True,
               help="Objective evaluations per optimization stage.")
 @click.option("--max-simulations", type=int, default=20000, show_default=True, help="Simulation budget.")
 @click.option("--fd-step", type=float, default=5e-3, show_default=True, help="Finite-difference step on λ.")

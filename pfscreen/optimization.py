@@ -52,7 +52,7 @@ class _Feasible(Exception):
 class OptimizeOptions:
     bounds: tuple[float, float] = (-DEFAULT_BOUND, DEFAULT_BOUND)
     fd_step: float = 5e-3          # finite-difference step on λ
-    max_iterations: int = 40       # per optimization (one continuation stage)
+    max_iterations: int = 60       # objective evaluations per optimization (one continuation stage)
     max_simulations: int = 20000   # for the whole run
     cont_step: float = 0.02        # continuation: duration increment, s
     cont_min_step: float = 0.0025  # smallest increment before giving up, s
@@ -206,6 +206,7 @@ class Optimizer:
             rounds.append(rnd)
             if not ok:
                 converged = False
+                P, st = self.screen_all(lam)          # report P_sys at the gains returned
                 break
             P, st = self.screen_all(lam)                      # the cutting-plane re-screen
             viol = [i for i in range(len(self.cset)) if P[i] > self.thr[i]]
@@ -244,7 +245,8 @@ class Optimizer:
                     work[i] = min(targets[i], work[i] + step[i])
                 continue
             if reason == "simulation budget" or last_ok is None:
-                return lam, False, reason, reached
+                # nothing feasible: report the best gains seen (lowest P_sys at these durations)
+                return (lam if last_ok is not None else lam_new), False, reason, reached
             # the raise was too far: halve it (from the last feasible durations)
             for i in active:
                 if work[i] > last_ok[i]:

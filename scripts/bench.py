@@ -1,30 +1,67 @@
 #!/usr/bin/env python
 """Benchmarks of pfscreen on this machine: medians over repeats, printed or as JSON.
 
-    python scripts/bench.py          # table
-    python scripts/bench.py --json   # one JSON object
+    python scripts/bench.py            # table
+    python scripts/bench.py --json     # one JSON object on stdout
+    python scripts/bench.py --quick    # fewer repeats (about a minute less)
 
 simulate_ms: one fault simulation on ieee11 (bus-4 fault of 0.10 s at t = 1 s, run to
 5 s after clearing, step 0.01 s), median wall time; steps and us_per_step of that run.
+
+screen_per_s_j1, screen_per_s_j2: contingencies per second when screening ieee11 with
+the 6 faults of ieee11-faults replicated --copies times (default 4, so 24 simulations)
+through ``pfscreen.screening.screen`` with jobs=1 and jobs=2. Every measurement uses a
+fresh ``pfscreen.pool.Pool``, so the worker start-up (process creation, one power flow
+and model build per worker) is paid once per measurement, as in a real run. The two
+job counts are measured alternately; medians over the repeats.
+pool_speedup = screen_per_s_j2 / screen_per_s_j1.
+
+cpu_probe_speedup: a fixed CPU-bound loop of small numpy operations (about 1 s; 0.5 s
+with --quick) is run in one process alone, then in two processes at once; speedup =
+2 t_single / t_parallel, with t_parallel the wall time from the common start (a
+barrier) to the last finish. It measures how much two processes can really gain on this
+machine right now (cores, SMT, frequency scaling, other load). It is run once per
+screening round, right after the jobs=1 and jobs=2 screens, so both see the same load;
+median over the rounds. pool_efficiency = pool_speedup / cpu_probe_speedup (target
+>= 0.9): how much of what the machine offers the screening pool actually gets.
+
+cct_s: wall time of ``screen(..., cct=True)`` of the 6 ieee11 faults with jobs=2 (base
+runs plus bisection to 1 ms, fresh pool each time); cct_simulations the number of runs.
+
+A section that fails is reported on stderr and as null in the output; the other sections
+still run and the exit code is then 1.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import math
+import multiprocessing as mp
 import statistics
+import sys
 import time
+import traceback
 
+CASE = "ieee11"
+FAULTS = "ieee11-faults"
+
+
+# ---------------------------------------------------------------------------------
+# one simulation
 
 def bench_simulate(repeats: int) -> dict:
     from pfscreen import Fault, Simulator, load_case
-    sim = Simulator(load_case("ieee11"))
+    sim = Simulator(load_case(CASE))
     sim.run(Fault(4, 0.10), keep=False)          # warm-up
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         res = sim.run(Fault(4, 0.10), keep=False)
         times.append(time.perf_counter() - t0)
+    if res.status != "ok":
+        raise RuntimeError(f"benchmark run is not stable: {res.status} {res.message}")
     med = statistics.median(times)
     steps = res.stats["steps"]
     return {"simulate_ms": med * 1e3, "simulate_ms_min": min(times) * 1e3, "steps": steps,
@@ -32,19 +69,245 @@ def bench_simulate(repeats: int) -> dict:
             "jacobians": res.stats["jacobians"]}
 
 
-def main() -> None:
+# ---------------------------------------------------------------------------------
+# screening through the process pool
+
+def replicated_faults(copies: int):
+    """The ieee11 fault set repeated ``copies`` times, names made unique (bus4#0, ...)."""
+    from pfscreen.contingencies import load_contingencies
+    base = load_contingencies(FAULTS)
+    items = tuple(dataclasses.replace(c, name=f"{c.name}#{k}") for k in range(copies) for c in base)
+    return base, dataclasses.replace(base, items=items)
+
+
+def _close(pool) -> None:
+    """Shut the pool down and wait for its workers to exit, so that a finished
+    measurement leaves no process behind to compete with the next one."""
+    ex = getattr(pool, "_ex", None)
+    if ex is not None:
+        ex.shutdown(wait=True, cancel_futures=True)
+    pool.close()
+
+
+def timed_screen(case, cset, jobs: int, **kw):
+    """Wall time of one screen with a fresh pool (worker start-up included)."""
+    from pfscreen.pool import Pool
+    from pfscreen.screening import screen
+    t0 = time.perf_counter()
+    pool = Pool(case, jobs=jobs)
+    try:
+        res = screen(case, cset, pool=pool, **kw)
+        wall = time.perf_counter() - t0
+    finally:
+        _close(pool)
+    return wall, res
+
+
+def _check(res, what: str) -> None:
+    bad = [f"{c.name}: {c.message}" for c in res.contingencies if c.status == "failed"]
+    if bad:
+        raise RuntimeError(f"{what}: {len(bad)} contingencies failed, e.g. {bad[0]}")
+
+
+def bench_pool(repeats: int, copies: int, probe_s: float) -> dict:
+    """Screening rates with jobs=1 and 2 and the CPU probe, interleaved round by round
+    (j1, j2, probe alone, probe x2) so that a change in the machine's load during the
+    run affects the pool and the probe alike."""
+    from pfscreen import load_case
+    case = load_case(CASE)
+    base, cset = replicated_faults(copies)
+    n = len(cset)
+    timed_screen(case, base, 2)                  # warm-up (imports, caches)
+    probe_n = calibrate_probe(probe_s)
+    ctx = mp.get_context()                       # the start method the pool uses too
+    times = {1: [], 2: []}
+    singles, pars, speedups = [], [], []
+    penalties = {}
+    probe_error = None
+    for _ in range(repeats):
+        for jobs in (1, 2):
+            wall, res = timed_screen(case, cset, jobs)
+            _check(res, f"screen jobs={jobs}")
+            if res.simulations != n:
+                raise RuntimeError(f"screen jobs={jobs} ran {res.simulations} simulations, expected {n}")
+            times[jobs].append(wall)
+            penalties[jobs] = [c.penalty for c in res.contingencies]
+        if probe_error is None:
+            try:
+                t1 = _run_probe(ctx, probe_n, 1)
+                t2 = _run_probe(ctx, probe_n, 2)
+                singles.append(t1)
+                pars.append(t2)
+                speedups.append(2.0 * t1 / t2)
+            except Exception as exc:  # noqa: BLE001 - keep the pool figures
+                probe_error = f"{type(exc).__name__}: {exc}"
+                print(f"bench: cpu probe failed: {probe_error}", file=sys.stderr)
+    if penalties[1] != penalties[2]:
+        print("bench: warning: jobs=1 and jobs=2 gave different penalties", file=sys.stderr)
+    r1 = statistics.median(n / t for t in times[1])
+    r2 = statistics.median(n / t for t in times[2])
+    out = {"screen_simulations": n, "screen_per_s_j1": r1, "screen_per_s_j2": r2,
+           "screen_s_j1": statistics.median(times[1]), "screen_s_j2": statistics.median(times[2]),
+           "pool_speedup": r2 / r1}
+    if speedups:
+        out.update({"cpu_probe_single_s": statistics.median(singles),
+                    "cpu_probe_parallel_s": statistics.median(pars),
+                    "cpu_probe_speedup": statistics.median(speedups)})
+    else:
+        out["cpu_probe_speedup"] = None
+    if probe_error:
+        out["cpu_probe_error"] = probe_error
+    return out
+
+
+def bench_cct(repeats: int) -> dict:
+    from pfscreen import load_case
+    from pfscreen.contingencies import load_contingencies
+    case = load_case(CASE)
+    cset = load_contingencies(FAULTS)
+    times, sims = [], 0
+    for _ in range(repeats):
+        wall, res = timed_screen(case, cset, 2, cct=True)
+        _check(res, "screen --cct")
+        if not all(math.isfinite(c.cct) for c in res.contingencies):
+            raise RuntimeError("screen --cct: a critical clearing time was not found")
+        times.append(wall)
+        sims = res.simulations
+    return {"cct_s": statistics.median(times), "cct_simulations": sims}
+
+
+# ---------------------------------------------------------------------------------
+# CPU probe: what two processes can gain on this machine
+
+def _probe_loop(n: int) -> float:
+    import numpy as np
+    a = np.linspace(0.0, 1.0, 32)
+    b = np.ones(32)
+    s = 0.0
+    for _ in range(n):
+        c = np.sin(a) * b + a
+        b = np.sqrt(c * c + 1.0) - c
+        s += float(c.sum())
+    return s
+
+
+def _probe_child(n: int, barrier, queue) -> None:
+    try:
+        _probe_loop(50)                          # warm up numpy in this process
+        if barrier is not None:
+            barrier.wait(timeout=60)
+        t0 = time.perf_counter()                 # CLOCK_MONOTONIC: comparable across processes
+        _probe_loop(n)
+        queue.put((t0, time.perf_counter()))
+    except BaseException as exc:                 # noqa: BLE001 - reported to the parent
+        queue.put(("error", repr(exc)))
+
+
+def _run_probe(ctx, n: int, procs: int) -> float:
+    """Wall time (s) of ``procs`` processes each running the probe loop, from the common
+    start to the last finish."""
+    queue = ctx.Queue()
+    barrier = ctx.Barrier(procs) if procs > 1 else None
+    ps = [ctx.Process(target=_probe_child, args=(n, barrier, queue), daemon=True) for _ in range(procs)]
+    for p in ps:
+        p.start()
+    try:
+        out = [queue.get(timeout=300) for _ in range(procs)]
+    finally:
+        for p in ps:
+            p.join(timeout=10)
+            if p.is_alive():
+                p.terminate()
+                p.join()
+    for o in out:
+        if o[0] == "error":
+            raise RuntimeError(f"probe process failed: {o[1]}")
+    return max(e for _, e in out) - min(s for s, _ in out)
+
+
+def calibrate_probe(target_s: float) -> int:
+    """Loop count for which the probe takes about ``target_s`` in this process."""
+    n = 2000
+    while True:
+        t0 = time.perf_counter()
+        _probe_loop(n)
+        dt = time.perf_counter() - t0
+        if dt > 0.1:
+            break
+        n *= 4
+    return max(1, int(n * target_s / dt))
+
+
+# ---------------------------------------------------------------------------------
+
+def _loadavg() -> float | None:
+    try:
+        with open("/proc/loadavg") as f:
+            return float(f.read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", action="store_true", help="print one JSON object")
-    ap.add_argument("--repeats", type=int, default=21)
+    ap.add_argument("--quick", action="store_true", help="fewer repeats (a rough figure in less time)")
+    ap.add_argument("--repeats", type=int, default=None, help="repeats of the single simulation (21; quick 5)")
+    ap.add_argument("--pool-repeats", type=int, default=None,
+                    help="repeats of each screening measurement (5; quick 3)")
+    ap.add_argument("--copies", type=int, default=4, help="copies of the 6 ieee11 faults to screen (4)")
     a = ap.parse_args()
-    out = {}
-    out.update(bench_simulate(a.repeats))
+    rep = a.repeats if a.repeats is not None else (5 if a.quick else 21)
+    prep = a.pool_repeats if a.pool_repeats is not None else (3 if a.quick else 5)
+    cct_rep = 1 if a.quick else 3
+    for name, v in (("--repeats", rep), ("--pool-repeats", prep), ("--copies", a.copies)):
+        if v < 1:
+            ap.error(f"{name} must be at least 1")
+
+    out: dict = {}
+    errors: dict = {}
+    load0 = _loadavg()
+    sections = [
+        ("simulate", lambda: bench_simulate(rep), ("simulate_ms", "steps", "us_per_step")),
+        ("pool + cpu probe", lambda: bench_pool(prep, a.copies, 0.5 if a.quick else 1.0),
+         ("screen_per_s_j1", "screen_per_s_j2", "pool_speedup", "cpu_probe_speedup")),
+        ("cct", lambda: bench_cct(cct_rep), ("cct_s",)),
+    ]
+    for name, fn, keys in sections:
+        if not a.json:
+            print(f"bench: {name} ...", file=sys.stderr, flush=True)
+        try:
+            out.update(fn())
+        except Exception as exc:  # noqa: BLE001 - report, go on with the others
+            errors[name] = f"{type(exc).__name__}: {exc}"
+            print(f"bench: {name} failed: {errors[name]}", file=sys.stderr)
+            traceback.print_exc(file=sys.stderr)
+            for k in keys:
+                out.setdefault(k, None)
+    ps, cs = out.get("pool_speedup"), out.get("cpu_probe_speedup")
+    out["pool_efficiency"] = ps / cs if ps and cs else None
+    out["cpus"] = mp.cpu_count()
+    out["loadavg_1min"] = {"start": load0, "end": _loadavg()}
+    if load0 is not None and load0 > 0.5:
+        # other work was running when we started: it takes CPU from the pool and the
+        # probe at different moments, so the parallel figures scatter
+        print(f"bench: warning: the machine was busy at the start (1-min load average {load0:.2f} "
+              f"on {out['cpus']} CPUs); parallel figures are unreliable", file=sys.stderr)
+    out["repeats"] = {"simulate": rep, "screen": prep, "cct": cct_rep}
+    if errors:
+        out["errors"] = errors
     if a.json:
         print(json.dumps(out, indent=2))
     else:
         for k, v in out.items():
-            print(f"{k:>28}: {v:.4g}" if isinstance(v, float) else f"{k:>28}: {v}")
+            if isinstance(v, float):
+                print(f"{k:>28}: {v:.4g}")
+            elif isinstance(v, dict):
+                print(f"{k:>28}: " + ", ".join(f"{kk}={vv}" for kk, vv in v.items()))
+            else:
+                print(f"{k:>28}: {v}")
+    return 1 if errors else 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
