@@ -585,5 +585,151 @@ def _print_optimize(s):
                               + (" ok" if st["feasible"] else f" failed ({st['reason']})") for st in r["continuation"]))
 
 
+@main.command("sweep-load")
+@click.argument("case_name", metavar="CASE")
+@click.argument("faults_name", metavar="FAULTS")
+@click.option("--scales", required=True, metavar="START:STOP:STEP", help="Load scales, e.g. 0.5:1.35:0.05.")
+@click.option("-j", "--jobs", type=int, default=None, help="Worker processes (default min(2, CPUs)).")
+@click.option("--warm-start", type=click.Path(dir_okay=False), help="Initial gains (YAML or result .h5).")
+@click.option("--bounds", default=None, metavar="LO:HI", help="Bounds on every gain (default -5:5).")
+@click.option("--max-iterations", type=int, default=60, show_default=True)
+@click.option("--max-simulations", type=int, default=20000, show_default=True, help="Budget per re-optimization.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False), help="HDF5 result file.")
+@click.option("--overwrite", is_flag=True)
+@click.option("--resume", is_flag=True, help="Continue an interrupted sweep in -o.")
+@click.option("-q", "--quiet", is_flag=True)
+@common_case_options
+@guarded
+def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_iterations, max_simulations, output,
+               overwrite, resume, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json):
+    """Grow the load and re-optimize the gains whenever a margin is hit (the paper's Fig. 7)."""
+    from .contingencies import load_contingencies
+    from .integrator import Options
+    from .optimization import DEFAULT_BOUND, OptimizeOptions
+    from .screening import parse_scan
+    from .sweep import sweep
+    if scale is not None:
+        raise InputError("sweep-load sets the scale itself; use --scales", None, "--scale")
+    if gains_file and warm_start:
+        raise InputError("give --gains or --warm-start, not both", None, "--warm-start")
+    for n, v in (("--step", step), ("--window", T), ("--tau", tau), ("--m-bar", m_bar)):
+        check_positive(n, v)
+    try:
+        a, b, c = (float(v) for v in scales.split(":"))
+    except ValueError:
+        raise InputError(f"expected START:STOP:STEP, got {scales!r}", None, "--scales") from None
+    if not (0 < a <= b and c > 0):
+        raise InputError("need 0 < START <= STOP and STEP > 0", None, "--scales")
+    svals = parse_scan(scales)
+    case, _ = prepare_case(case_name, gains_file or warm_start, None)
+    cset = load_contingencies(faults_name)
+    cset.check_against(case)
+    missing = [c.name for c in cset if c.threshold is None]
+    if missing:
+        raise InputError(f"no threshold for {', '.join(missing)}", cset.file, "contingencies")
+    lo, hi = parse_bounds(bounds) if bounds else (-DEFAULT_BOUND, DEFAULT_BOUND)
+    oo = OptimizeOptions(bounds=(lo, hi), max_iterations=max_iterations, max_simulations=max_simulations)
+    mopts = metric_options(case, alpha, T, tau, m_bar)
+    lam0 = list(case.gains().values())
+    options = {"scales": scales, "step": step, "metric": mopts.__dict__, "initial_gains": case.gains(),
+               "bounds": [lo, hi], "max_iterations": max_iterations, "max_simulations": max_simulations}
+    install_sigterm()
+    quiet = quiet or not sys.stderr.isatty()
+    prog = Progress(len(svals), "load sweep", quiet)
+    rf, done = None, None
+    names = case.gain_names()
+
+    def on_scale(rec, sets):
+        prog.advance(label=f"scale {rec.scale:g}: set {rec.active_set}" + (" (re-optimized)" if rec.optimized else ""))
+        if rf is not None:
+            from .storage import _json_default
+            g = rf.h5.require_group("work")
+            g.attrs[f"scale/{len(g.attrs)}"] = json.dumps({"record": rec.as_dict(), "gain_sets": sets},
+                                                          default=_json_default)
+            rf.flush()
+
+    try:
+        if output:
+            from .storage import check_resume_digest, inputs_digest
+            rf = open_output(output, "sweep", overwrite, resume, options, case,
+                             {"faults_file": cset.file, "faults_text": cset.text}).__enter__()
+            check_resume_digest(rf, inputs_digest(case.text, cset.text, case.gains(), options))
+            if rf.resumed and "work" in rf.h5:
+                items = sorted(((int(k.split("/")[1]), json.loads(v)) for k, v in rf.h5["work"].attrs.items()))
+                if items:
+                    done = {"scales": [it["record"] for _, it in items], "gain_sets": items[-1][1]["gain_sets"]}
+                    prog.advance(len(items))
+        res = sweep(case, cset, svals, gains=lam0, jobs=jobs, opts=oo, done=done, on_scale=on_scale,
+                    options=Options(h=step), metric=mopts)
+        if rf is not None:
+            _write_sweep(rf, res, names)
+            rf.finish()
+    finally:
+        prog.close()
+        if rf is not None:
+            rf.__exit__(*sys.exc_info())
+    summary = res.summary()
+    summary.update({"case": case.name, "faults": str(cset.file), "output": output})
+    if as_json:
+        emit_json(summary)
+    else:
+        _print_sweep(summary)
+    sys.exit(EXIT_OK if res.all_held else EXIT_VIOLATION)
+
+
+def _write_sweep(rf, res, names):
+    from .storage import _json_default, write_gains_group
+    h5 = rf.h5
+    ns, nk, nc = len(res.scales), len(res.gain_sets), len(res.contingencies)
+    P = np.full((ns, nk, nc), np.nan)
+    for i, r in enumerate(res.scales):
+        for k, row in enumerate(r.penalties):
+            P[i, k] = row
+    for name in ("scales", "penalties", "active_set", "p_sys", "p_sys_fixed", "optimized", "held"):
+        if name in h5:
+            del h5[name]
+    h5.create_dataset("scales", data=[r.scale for r in res.scales])
+    d = h5.create_dataset("penalties", data=P)
+    d.attrs["axes"] = "scale × gain set × contingency (NaN: set not yet found at that scale)"
+    d.attrs["contingencies"] = np.array(res.contingencies, dtype=h5py_str())
+    h5.create_dataset("active_set", data=[r.active_set for r in res.scales])
+    h5.create_dataset("p_sys", data=[r.p_sys for r in res.scales])
+    h5.create_dataset("p_sys_fixed", data=[r.p_sys_fixed for r in res.scales])
+    h5.create_dataset("optimized", data=[r.optimized for r in res.scales])
+    h5.create_dataset("held", data=[bool(r.converged and r.p_sys == 0.0) for r in res.scales])
+    sets = np.array([[gs["gains"][n] for n in names] for gs in res.gain_sets])
+    write_gains_group(h5, names, sets[0], sets[-1])
+    g = h5["gains"]
+    if "sets" in g:
+        del g["sets"]
+    g.create_dataset("sets", data=sets)
+    g.attrs["found_at"] = np.array([np.nan if gs["found_at"] is None else gs["found_at"] for gs in res.gain_sets])
+    h5.attrs["summary"] = json.dumps({k: v for k, v in res.summary().items() if k != "scales"}, default=_json_default)
+    h5.attrs["max_scale_fixed"] = np.nan if res.max_scale_fixed is None else res.max_scale_fixed
+    h5.attrs["max_scale_adaptive"] = np.nan if res.max_scale_adaptive is None else res.max_scale_adaptive
+
+
+def _print_sweep(s):
+    from rich.console import Console
+    from rich.table import Table
+    con = Console(width=None if sys.stdout.isatty() else 160)
+    t = Table(title=f"pfscreen sweep-load {s['case']}")
+    t.add_column("scale", justify="right")
+    t.add_column("P_sys λ⁰", justify="right")
+    t.add_column("gain set", justify="right")
+    t.add_column("P_sys adaptive", justify="right")
+    t.add_column("note")
+    for r in s["scales"]:
+        t.add_row(f"{r['scale']:.3g}", f"{r['p_sys_fixed']:.5f}", f"λ{r['active_set']}", f"{r['p_sys']:.5f}",
+                  ("re-optimized " if r["optimized"] else "") + (r["message"] or ""))
+    con.print(t)
+    f, a = s["max_scale_fixed"], s["max_scale_adaptive"]
+    con.print(f"largest scale with every margin held: λ = 0: {f if f is not None else 'none'}; adaptive: "
+              f"{a if a is not None else 'none'}"
+              + (f"; loadability gain {100 * s['loadability_gain']:.1f} %" if s["loadability_gain"] is not None else "")
+              + f"; {len(s['gain_sets']) - 1} re-optimizations, {s['simulations']} simulations, {s['wall_s']:.1f} s"
+              + (f"; stopped: {s['stopped']}" if s["stopped"] else ""))
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -109,7 +109,7 @@ class Optimizer:
     def penalties(self, lam, idx, durations) -> tuple[np.ndarray, list[str]]:
         out = self.pool.map(self._tasks(lam, idx, durations))
         self.sims += len(out)
-        return np.array([_pen(r, self.m_bar) for r in out]), [r.get("status", "failed") for r in out]
+        return np.array([penalty_of(r, self.m_bar) for r in out]), [r.get("status", "failed") for r in out]
 
     def screen_all(self, lam) -> tuple[np.ndarray, list[str]]:
         return self.penalties(lam, range(len(self.cset)), [c.duration for c in self.cset])
@@ -141,7 +141,7 @@ class Optimizer:
             # the base point first: if it is feasible, no gradient is needed
             out0 = self.pool.map(self._tasks(lam, active, durations))
             self.sims += len(out0)
-            P0 = np.array([_pen(r, self.m_bar) for r in out0])
+            P0 = np.array([penalty_of(r, self.m_bar) for r in out0])
             status0 = [r.get("status") for r in out0]
             p_sys = float(np.sum(np.maximum(0.0, P0 - thr)))
             r = (P0 - thr) / thr
@@ -161,7 +161,7 @@ class Optimizer:
             pts = [lam + h * e if lam[k] + h <= hi else lam - h * e for k, e in enumerate(np.eye(n))]
             out = self.pool.map([t for p in pts for t in self._tasks(p, active, durations)])
             self.sims += len(out)
-            P = np.array([_pen(x, self.m_bar) for x in out]).reshape(n, len(active))
+            P = np.array([penalty_of(x, self.m_bar) for x in out]).reshape(n, len(active))
             w = 1.0 / (1.0 + np.exp(-r / EPS))          # d softplus / dr
             g = np.empty(n)
             for k in range(n):
@@ -260,7 +260,8 @@ class _Budget(Exception):
     pass
 
 
-def _pen(r: dict, m_bar: float) -> float:
+def penalty_of(r: dict, m_bar: float) -> float:
+    """P of one simulation result: its penalty, or the cap M̄ when unstable or failed."""
     if r.get("status") == "ok":
         return float(r["penalty"])
     return m_bar       # unstable or failed: the cap

@@ -25,8 +25,16 @@ screening round, right after the jobs=1 and jobs=2 screens, so both see the same
 median over the rounds. pool_efficiency = pool_speedup / cpu_probe_speedup (target
 >= 0.9): how much of what the machine offers the screening pool actually gets.
 
+screen_s_j1/j2 are the median wall times behind the rates; screen_worker_cpu_s_j1/j2 the
+CPU seconds the workers used in total (equal when the pool adds no work in parallel; a
+wall time much above cpu/jobs means the workers waited for a CPU).
+
 cct_s: wall time of ``screen(..., cct=True)`` of the 6 ieee11 faults with jobs=2 (base
 runs plus bisection to 1 ms, fresh pool each time); cct_simulations the number of runs.
+
+busy_cpus: CPUs' worth of other work on the machine (other processes, steal time),
+sampled for 1 s before and after the benchmark; above 0.2 a warning is printed, because
+the parallel figures then depend on what the other work does at each moment.
 
 A section that fails is reported on stderr and as null in the output; the other sections
 still run and the exit code is then 1.
@@ -39,6 +47,7 @@ import dataclasses
 import json
 import math
 import multiprocessing as mp
+import os
 import statistics
 import sys
 import time
@@ -89,10 +98,17 @@ def _close(pool) -> None:
     pool.close()
 
 
-def timed_screen(case, cset, jobs: int, **kw):
-    """Wall time of one screen with a fresh pool (worker start-up included)."""
+def _children_cpu() -> float:
+    t = os.times()
+    return t.children_user + t.children_system
+
+
+def timed_screen(case, cset, jobs: int, cpu: list | None = None, **kw):
+    """Wall time of one screen with a fresh pool (worker start-up included). With
+    ``cpu`` given, the CPU seconds its worker processes used are appended to it."""
     from pfscreen.pool import Pool
     from pfscreen.screening import screen
+    c0 = _children_cpu()
     t0 = time.perf_counter()
     pool = Pool(case, jobs=jobs)
     try:
@@ -100,6 +116,8 @@ def timed_screen(case, cset, jobs: int, **kw):
         wall = time.perf_counter() - t0
     finally:
         _close(pool)
+    if cpu is not None:
+        cpu.append(_children_cpu() - c0)     # workers are joined by now, so counted
     return wall, res
 
 
@@ -121,12 +139,13 @@ def bench_pool(repeats: int, copies: int, probe_s: float) -> dict:
     probe_n = calibrate_probe(probe_s)
     ctx = mp.get_context()                       # the start method the pool uses too
     times = {1: [], 2: []}
+    cpus = {1: [], 2: []}
     singles, pars, speedups = [], [], []
     penalties = {}
     probe_error = None
     for _ in range(repeats):
         for jobs in (1, 2):
-            wall, res = timed_screen(case, cset, jobs)
+            wall, res = timed_screen(case, cset, jobs, cpus[jobs])
             _check(res, f"screen jobs={jobs}")
             if res.simulations != n:
                 raise RuntimeError(f"screen jobs={jobs} ran {res.simulations} simulations, expected {n}")
@@ -148,7 +167,9 @@ def bench_pool(repeats: int, copies: int, probe_s: float) -> dict:
     r2 = statistics.median(n / t for t in times[2])
     out = {"screen_simulations": n, "screen_per_s_j1": r1, "screen_per_s_j2": r2,
            "screen_s_j1": statistics.median(times[1]), "screen_s_j2": statistics.median(times[2]),
-           "pool_speedup": r2 / r1}
+           "pool_speedup": r2 / r1,
+           "screen_worker_cpu_s_j1": statistics.median(cpus[1]),
+           "screen_worker_cpu_s_j2": statistics.median(cpus[2])}
     if speedups:
         out.update({"cpu_probe_single_s": statistics.median(singles),
                     "cpu_probe_parallel_s": statistics.median(pars),
@@ -240,12 +261,28 @@ def calibrate_probe(target_s: float) -> int:
 
 # ---------------------------------------------------------------------------------
 
-def _loadavg() -> float | None:
+def _cpu_times() -> list[int] | None:
     try:
-        with open("/proc/loadavg") as f:
-            return float(f.read().split()[0])
-    except (OSError, ValueError, IndexError):
+        with open("/proc/stat") as f:
+            return [int(v) for v in f.readline().split()[1:]]
+    except (OSError, ValueError):
         return None
+
+
+def busy_cpus(interval: float = 1.0) -> float | None:
+    """How many CPUs' worth of work other processes (and the hypervisor, as steal time)
+    take, sampled over ``interval`` seconds while this script idles. Linux only."""
+    a = _cpu_times()
+    time.sleep(interval)
+    b = _cpu_times()
+    if a is None or b is None or len(a) < 4:
+        return None
+    d = [y - x for x, y in zip(a, b)]
+    total = sum(d[:8])                        # user nice system idle iowait irq softirq steal
+    if total <= 0:
+        return None
+    idle = d[3] + (d[4] if len(d) > 4 else 0)
+    return round((1.0 - idle / total) * mp.cpu_count(), 2)
 
 
 def main() -> int:
@@ -266,7 +303,7 @@ def main() -> int:
 
     out: dict = {}
     errors: dict = {}
-    load0 = _loadavg()
+    busy0 = busy_cpus()
     sections = [
         ("simulate", lambda: bench_simulate(rep), ("simulate_ms", "steps", "us_per_step")),
         ("pool + cpu probe", lambda: bench_pool(prep, a.copies, 0.5 if a.quick else 1.0),
@@ -287,12 +324,13 @@ def main() -> int:
     ps, cs = out.get("pool_speedup"), out.get("cpu_probe_speedup")
     out["pool_efficiency"] = ps / cs if ps and cs else None
     out["cpus"] = mp.cpu_count()
-    out["loadavg_1min"] = {"start": load0, "end": _loadavg()}
-    if load0 is not None and load0 > 0.5:
-        # other work was running when we started: it takes CPU from the pool and the
-        # probe at different moments, so the parallel figures scatter
-        print(f"bench: warning: the machine was busy at the start (1-min load average {load0:.2f} "
-              f"on {out['cpus']} CPUs); parallel figures are unreliable", file=sys.stderr)
+    out["busy_cpus"] = {"start": busy0, "end": busy_cpus()}
+    worst = max((v for v in out["busy_cpus"].values() if v is not None), default=None)
+    if worst is not None and worst > 0.2:
+        # other work was running: it takes CPU from the pool and the probe at different
+        # moments, so the parallel figures scatter
+        print(f"bench: warning: other work used {worst:.2f} of {out['cpus']} CPUs before or after the "
+              "benchmark; parallel figures are unreliable", file=sys.stderr)
     out["repeats"] = {"simulate": rep, "screen": prep, "cct": cct_rep}
     if errors:
         out["errors"] = errors
