@@ -19,7 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .case import Case
+from numba import njit
+
 from .models import DC1Exciters, Machines, TG2Governors
+from .models import exciter, governor, machine
 from .models import exciter as exc_mod
 from .models import governor as gov_mod
 from .models import machine as mach_mod
@@ -88,8 +91,6 @@ class DynamicSystem:
         # local columns of each machine: LOCAL = (delta, eq1, ed1, vr, vi)
         self.sl = {k: slice(int(v[0]), int(v[-1]) + 1) if len(v) else slice(0, 0)
                    for k, v in self.ix.items()}
-        self.e_sel = slice(None) if ne == ng else self.e_gen
-        self.v_sel = slice(None) if nv == ng else self.v_gen
         self.mcols = np.stack([self.ix["delta"], self.ix["eq1"], self.ix["ed1"],
                                self.ix["vR"], self.ix["vI"]])
 
@@ -120,8 +121,12 @@ class DynamicSystem:
         z0[self.ix["vI"]] = Vg.imag
         self.z0 = z0
         Sf, St = self.net.flows(V0)
-        self.P0 = np.where(self.mon_at_from, Sf.real[self.mon_branch], St.real[self.mon_branch])
-        self._eye_x = (np.arange(nx), np.arange(nx))
+        self.P0 = np.ascontiguousarray(np.where(self.mon_at_from, Sf.real[self.mon_branch],
+                                                St.real[self.mon_branch]), dtype=float)
+        self.layout = np.array([ng, ne, nv, nx], dtype=np.int64)
+        self.e_gen64 = self.e_gen.astype(np.int64)
+        self.v_gen64 = self.v_gen.astype(np.int64)
+        self._pack()
 
     # ------------------------------------------------------------------------------
     def topology(self, key: tuple[int, float] | None) -> Topology:
@@ -141,110 +146,36 @@ class DynamicSystem:
             Yab = np.where(self.mon_at_from, self.net.Yft[br], self.net.Ytf[br])
             ka = K[a]
             kc = Yaa[:, None] * K[a] + Yab[:, None] * K[b]
-            self._topos[key] = Topology(red, red.Y.real.copy(), red.Y.imag.copy(), ka, kc)
+            self._topos[key] = Topology(red, np.ascontiguousarray(red.Y.real), np.ascontiguousarray(red.Y.imag),
+                                        np.ascontiguousarray(ka, dtype=complex), np.ascontiguousarray(kc, dtype=complex))
         return self._topos[key]
 
     def set_topology(self, key: tuple[int, float] | None) -> None:
         self.topo = self.topology(key)
+        if hasattr(self, "layout"):
+            self._pack()
 
     def set_gains(self, lam: np.ndarray) -> None:
         self.gov.set_gains(lam)
+        self._pack()
 
     # ------------------------------------------------------------------------------
-    def residual(self, z: np.ndarray, F: np.ndarray, update_discrete: bool = False):
+    def _pack(self) -> None:
+        """The tuple of arrays the compiled kernels take (rebuilt on topology or gain change)."""
+        tp = self.topo
+        self.S = (self.layout, self.mach.params, self.exc.params, self.exc.free, self.gov.params,
+                  self.gov.LamT, self.P0, self.e_gen64, self.v_gen64, tp.G, tp.B, tp.ka, tp.kc,
+                  self.vf_const, self.pm_const, float(self.omega_b))
+
+    def residual(self, z: np.ndarray, F: np.ndarray, update_discrete: bool = False) -> None:
         """Write [f(z); g(z)] into F. ``update_discrete`` re-decides the exciter limit
-        lock from z (done once at the start of every step). Returns (pm, vf)."""
-        sl, mach, exc, gov, tp = self.sl, self.mach, self.exc, self.gov, self.topo
-        delta, omega, eq1, ed1 = z[sl["delta"]], z[sl["omega"]], z[sl["eq1"]], z[sl["ed1"]]
-        vr, vi = z[sl["vR"]], z[sl["vI"]]
-        _, _, _, _, id_, iq, Ir, Ii, pe = mach.currents(delta, eq1, ed1, vr, vi)
-        if exc.n:
-            eg = self.e_sel
-            vf = self.vf_const.copy()
-            vfe = z[sl["vf"]]
-            vf[eg] = vfe
-            exc.rhs((F[sl["vm"]], F[sl["vr"]], F[sl["rf"]], F[sl["vf"]]),
-                    np.hypot(vr[eg], vi[eg]), z[sl["vm"]], z[sl["vr"]], z[sl["rf"]], vfe,
-                    update_discrete)
-        else:
-            vf = self.vf_const
-        if gov.n:
-            vg = self.v_sel
-            pm = self.pm_const.copy()
-            if gov.Lam.size and gov.any_gain:
-                V = vr + 1j * vi
-                P = (tp.ka @ V * np.conj(tp.kc @ V)).real
-                u = gov.input(omega[vg], P - self.P0)
-            else:
-                u = (omega[vg] - 1.0) / gov.R
-            xg = z[sl["x"]]
-            pm[vg], _ = gov.output(xg, u)
-            F[sl["x"]] = gov.rhs(xg, u)
-        else:
-            pm = self.pm_const
-        mach.rhs((F[sl["delta"]], F[sl["omega"]], F[sl["eq1"]], F[sl["ed1"]]),
-                 omega, eq1, ed1, pe, id_, iq, pm, vf)
-        G, B = tp.G, tp.B
-        F[sl["vR"]] = Ir - (G @ vr - B @ vi)
-        F[sl["vI"]] = Ii - (B @ vr + G @ vi)
-        return pm, vf
+        lock from z (done once at the start of every step)."""
+        residual_kernel(z, F, self.S, update_discrete)
 
     def jacobian(self, z: np.ndarray) -> np.ndarray:
         """The dense analytic Jacobian ∂[f; g]/∂z at z (limiter locks as last decided)."""
-        ix, sl = self.ix, self.sl
-        mach, exc, gov, tp = self.mach, self.exc, self.gov, self.topo
-        omega = z[sl["omega"]]
-        vr, vi = z[sl["vR"]], z[sl["vI"]]
-        st = mach.stator(z[sl["delta"]], z[sl["eq1"]], z[sl["ed1"]], vr, vi)
         J = np.zeros((self.N, self.N))
-        if exc.n:
-            eg = self.e_gen
-            Vt = np.hypot(vr[eg], vi[eg])
-            for (s, v), val in exc.jacobian(z[sl["vf"]]).items():
-                if v == "Vt":
-                    J[ix[s], ix["vR"][eg]] = val * vr[eg] / Vt
-                    J[ix[s], ix["vI"][eg]] = val * vi[eg] / Vt
-                else:
-                    J[ix[s], ix[v]] = val
-            J[ix["eq1"][eg], ix["vf"]] = 1.0 / mach.Td01[eg]
-        if gov.n:
-            vg = self.v_gen
-            V = vr + 1j * vi
-            va, ic = tp.ka @ V, tp.kc @ V
-            P = (va * np.conj(ic)).real
-            u = gov.input(omega[vg], P - self.P0)
-            _, free = gov.output(z[sl["x"]], u)
-            cic, cva = np.conj(ic)[:, None], va[:, None]
-            du_dvr = gov.Lam @ (tp.ka * cic + cva * np.conj(tp.kc)).real
-            du_dvi = gov.Lam @ (1j * tp.ka * cic - 1j * cva * np.conj(tp.kc)).real
-            du_dw = 1.0 / gov.R
-            cx = -(1.0 - gov.r12) / gov.T2
-            J[ix["x"], ix["x"]] = -1.0 / gov.T2
-            J[ix["x"], ix["omega"][vg]] = cx * du_dw
-            J[np.ix_(ix["x"], ix["vR"])] = cx[:, None] * du_dvr
-            J[np.ix_(ix["x"], ix["vI"])] = cx[:, None] * du_dvi
-            # pm enters dω/dt: ∂pm = free·(∂x - (T1/T2) ∂u)
-            rw = ix["omega"][vg]
-            k = free / mach.M[vg]
-            J[rw, ix["x"]] = k
-            J[rw, ix["omega"][vg]] += -k * gov.r12 * du_dw
-            J[np.ix_(rw, ix["vR"])] += (-k * gov.r12)[:, None] * du_dvr
-            J[np.ix_(rw, ix["vI"])] += (-k * gov.r12)[:, None] * du_dvi
-        mc = self.mcols
-        J[ix["delta"], ix["omega"]] = self.omega_b
-        J[ix["omega"], ix["omega"]] += -mach.D / mach.M
-        J[ix["omega"][None, :], mc] += -st.dpe / mach.M
-        J[ix["eq1"][None, :], mc] += -mach.kd * st.did / mach.Td01
-        J[ix["eq1"], ix["eq1"]] += -1.0 / mach.Td01
-        J[ix["ed1"][None, :], mc] += mach.kq * st.diq / mach.Tq01
-        J[ix["ed1"], ix["ed1"]] += -1.0 / mach.Tq01
-        rR, rI = ix["vR"], ix["vI"]
-        J[np.ix_(rR, rR)] = -tp.G
-        J[np.ix_(rR, rI)] = tp.B
-        J[np.ix_(rI, rR)] = -tp.B
-        J[np.ix_(rI, rI)] = -tp.G
-        J[rR[None, :], mc] += st.dIr
-        J[rI[None, :], mc] += st.dIi
+        jacobian_kernel(z, J, self.S)
         return J
 
     def outputs(self, zs: np.ndarray, V: np.ndarray):
@@ -263,12 +194,6 @@ class DynamicSystem:
             pm[:, self.v_gen], _ = gov.output(zs[:, sl["x"]], u)
         return pm, vf
 
-    def end_step(self, z: np.ndarray) -> None:
-        """Clip limited states after an accepted step (non-windup amplifier limit)."""
-        if self.exc.n:
-            i = self.ix["vr"]
-            z[i] = self.exc.clip(z[i])
-
     # ------------------------------------------------------------------------------
     def deltas(self, z):
         return z[..., self.ix["delta"]]
@@ -277,3 +202,131 @@ class DynamicSystem:
         """Complex voltages at all buses for states zs (..., N) under ``topo``."""
         Vg = zs[..., self.ix["vR"]] + 1j * zs[..., self.ix["vI"]]
         return Vg @ topo.red.K.T
+
+
+# ----------------------------------------------------------------------------------
+# compiled kernels: the system assembled from the device models' own kernels
+
+@njit(cache=True)
+def _flows(vr, vi, ka, kc):
+    """Monitored-branch (voltage at the measuring end, current into the branch) from V_G."""
+    V = vr + 1j * vi
+    return ka @ V, kc @ V
+
+
+@njit(cache=True)
+def residual_kernel(z, F, S, update_lock):
+    """[f(z); g(z)] into F for the packed system S (see DynamicSystem._pack)."""
+    (lay, mp, ep, efree, gp, LamT, P0, e_gen, v_gen, G, B, ka, kc, vf_const, pm_const, omega_b) = S
+    ng, ne, nv, nx = lay[0], lay[1], lay[2], lay[3]
+    delta, omega = z[0:ng], z[ng:2 * ng]
+    eq1, ed1 = z[2 * ng:3 * ng], z[3 * ng:4 * ng]
+    vr, vi = z[nx:nx + ng], z[nx + ng:nx + 2 * ng]
+    s, c, vd, vq, id_, iq, Ir, Ii, pe = machine.stator(mp, delta, eq1, ed1, vr, vi)
+    vf = vf_const.copy()
+    if ne > 0:
+        o = 4 * ng
+        Vt = np.sqrt(vr[e_gen] ** 2 + vi[e_gen] ** 2)
+        exciter.rhs(ep, efree, update_lock, Vt, z[o:o + ne], z[o + ne:o + 2 * ne], z[o + 2 * ne:o + 3 * ne],
+                    z[o + 3 * ne:o + 4 * ne], F[o:o + ne], F[o + ne:o + 2 * ne], F[o + 2 * ne:o + 3 * ne],
+                    F[o + 3 * ne:o + 4 * ne])
+        vf[e_gen] = z[o + 3 * ne:o + 4 * ne]
+    pm = pm_const.copy()
+    if nv > 0:
+        o = 4 * ng + 4 * ne
+        va, ic = _flows(vr, vi, ka, kc)
+        dP = (va * np.conj(ic)).real - P0
+        u = governor.gov_input(gp, LamT, omega[v_gen], dP)
+        pmg, _ = governor.gov_output(gp, z[o:o + nv], u)
+        pm[v_gen] = pmg
+        F[o:o + nv] = governor.gov_rhs(gp, z[o:o + nv], u)
+    machine.rhs(mp, omega_b, omega, eq1, ed1, pe, id_, iq, pm, vf,
+                F[0:ng], F[ng:2 * ng], F[2 * ng:3 * ng], F[3 * ng:4 * ng])
+    F[nx:nx + ng] = Ir - (G @ vr - B @ vi)
+    F[nx + ng:nx + 2 * ng] = Ii - (B @ vr + G @ vi)
+
+
+@njit(cache=True)
+def jacobian_kernel(z, J, S):
+    """The analytic Jacobian ∂[f; g]/∂z into J (zeroed by the caller)."""
+    (lay, mp, ep, efree, gp, LamT, P0, e_gen, v_gen, G, B, ka, kc, vf_const, pm_const, omega_b) = S
+    ng, ne, nv, nx = lay[0], lay[1], lay[2], lay[3]
+    delta, omega = z[0:ng], z[ng:2 * ng]
+    eq1, ed1 = z[2 * ng:3 * ng], z[3 * ng:4 * ng]
+    vr, vi = z[nx:nx + ng], z[nx + ng:nx + 2 * ng]
+    did, diq, dIr, dIi, dpe = machine.stator_gradients(mp, delta, eq1, ed1, vr, vi)
+    M, D, kd, kq, Td01, Tq01 = mp[machine.M_], mp[machine.D_], mp[machine.KD], mp[machine.KQ], \
+        mp[machine.TD01], mp[machine.TQ01]
+    cl = np.empty(5, np.int64)
+    for i in range(ng):
+        cl[0], cl[1], cl[2], cl[3], cl[4] = i, 2 * ng + i, 3 * ng + i, nx + i, nx + ng + i
+        J[i, ng + i] = omega_b
+        J[ng + i, ng + i] += -D[i] / M[i]
+        for k in range(5):
+            J[ng + i, cl[k]] += -dpe[k, i] / M[i]
+            J[2 * ng + i, cl[k]] += -kd[i] * did[k, i] / Td01[i]
+            J[3 * ng + i, cl[k]] += kq[i] * diq[k, i] / Tq01[i]
+            J[nx + i, cl[k]] += dIr[k, i]
+            J[nx + ng + i, cl[k]] += dIi[k, i]
+        J[2 * ng + i, 2 * ng + i] += -1.0 / Td01[i]
+        J[3 * ng + i, 3 * ng + i] += -1.0 / Tq01[i]
+        for j in range(ng):
+            J[nx + i, nx + j] += -G[i, j]
+            J[nx + i, nx + ng + j] += B[i, j]
+            J[nx + ng + i, nx + j] += -B[i, j]
+            J[nx + ng + i, nx + ng + j] += -G[i, j]
+    if ne > 0:
+        o = 4 * ng
+        a_vt, a_vm, b_vm, b_rf, b_vf, b_vr, c_vf, c_rf, d_vr, d_vf = exciter.jacobian(
+            ep, efree, z[o + 3 * ne:o + 4 * ne])
+        for e in range(ne):
+            g = e_gen[e]
+            rm, rr, rf, rv = o + e, o + ne + e, o + 2 * ne + e, o + 3 * ne + e
+            Vt = np.sqrt(vr[g] ** 2 + vi[g] ** 2)
+            J[rm, nx + g] = a_vt[e] * vr[g] / Vt
+            J[rm, nx + ng + g] = a_vt[e] * vi[g] / Vt
+            J[rm, rm] = a_vm[e]
+            J[rr, rm], J[rr, rf], J[rr, rv], J[rr, rr] = b_vm[e], b_rf[e], b_vf[e], b_vr[e]
+            J[rf, rv], J[rf, rf] = c_vf[e], c_rf[e]
+            J[rv, rr], J[rv, rv] = d_vr[e], d_vf[e]
+            J[2 * ng + g, rv] += 1.0 / Td01[g]
+    if nv > 0:
+        o = 4 * ng + 4 * ne
+        va, ic = _flows(vr, vi, ka, kc)
+        dP = (va * np.conj(ic)).real - P0
+        u = governor.gov_input(gp, LamT, omega[v_gen], dP)
+        _, free = governor.gov_output(gp, z[o:o + nv], u)
+        nm = ka.shape[0]
+        dP_dvr = np.empty((nm, ng))
+        dP_dvi = np.empty((nm, ng))
+        for j in range(nm):
+            for k in range(ng):
+                dP_dvr[j, k] = (ka[j, k] * np.conj(ic[j]) + va[j] * np.conj(kc[j, k])).real
+                dP_dvi[j, k] = (1j * ka[j, k] * np.conj(ic[j]) - 1j * va[j] * np.conj(kc[j, k])).real
+        du_dvr = LamT.T @ dP_dvr
+        du_dvi = LamT.T @ dP_dvi
+        R, T2 = gp[governor.R_], gp[governor.T2_]
+        r12 = gp[governor.T1_] / T2
+        for v in range(nv):
+            g = v_gen[v]
+            xr = o + v
+            cx = -(1.0 - r12[v]) / T2[v]
+            J[xr, xr] = -1.0 / T2[v]
+            J[xr, ng + g] += cx / R[v]
+            kk = free[v] / M[g]
+            J[ng + g, xr] += kk
+            J[ng + g, ng + g] += -kk * r12[v] / R[v]
+            for k in range(ng):
+                J[xr, nx + k] += cx * du_dvr[v, k]
+                J[xr, nx + ng + k] += cx * du_dvi[v, k]
+                J[ng + g, nx + k] += -kk * r12[v] * du_dvr[v, k]
+                J[ng + g, nx + ng + k] += -kk * r12[v] * du_dvi[v, k]
+
+
+@njit(cache=True)
+def end_step_kernel(z, S):
+    """Apply the discrete limits after an accepted step (the exciter amplifier clip)."""
+    lay, ep = S[0], S[2]
+    ng, ne = lay[0], lay[1]
+    o = 4 * ng + ne
+    exciter.clip_limits(ep, z[o:o + ne])

@@ -24,7 +24,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg.lapack import dgetrf, dgetrs
+from numba import njit
+
+from .dynamics import end_step_kernel, jacobian_kernel, residual_kernel
 
 
 @dataclass
@@ -41,7 +43,6 @@ class Options:
     tol: float = 1e-8          # Newton: largest update (pu / rad)
     max_iter: int = 12         # Newton iterations per step attempt
     max_spread: float = np.pi  # loss-of-synchronism threshold on max δ - min δ, rad
-    stop_on_unstable: bool = True
 
 
 @dataclass
@@ -56,167 +57,228 @@ class Trajectory:
     stats: dict = field(default_factory=dict)
 
 
-class _Recorder:
-    """Growable store of accepted points (t, z, topology index)."""
+# ----------------------------------------------------------------------------------
+# compiled parts: dense LU with partial pivoting and the step loop between events
 
-    def __init__(self, N, cap):
-        self.t = np.empty(cap)
-        self.z = np.empty((cap, N))
-        self.topo = np.empty(cap, dtype=np.int16)
-        self.n = 0
+@njit(cache=True)
+def _lu_factor(A, piv):
+    """In-place LU with partial pivoting (LAPACK getrf convention); False if singular."""
+    n = A.shape[0]
+    for k in range(n):
+        p = k
+        m = abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > m:
+                m = abs(A[i, k])
+                p = i
+        piv[k] = p
+        if m == 0.0:
+            return False
+        if p != k:
+            for j in range(n):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+        inv = 1.0 / A[k, k]
+        for i in range(k + 1, n):
+            f = A[i, k] * inv
+            A[i, k] = f
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    A[i, j] -= f * A[k, j]
+    return True
 
-    def add(self, t, z, topo):
-        if self.n == len(self.t):
-            self.t = np.concatenate([self.t, np.empty_like(self.t)])
-            self.z = np.concatenate([self.z, np.empty_like(self.z)])
-            self.topo = np.concatenate([self.topo, np.empty_like(self.topo)])
-        k = self.n
-        self.t[k] = t
-        self.z[k] = z
-        self.topo[k] = topo
-        self.n += 1
+
+@njit(cache=True)
+def _lu_solve(A, piv, b):
+    """Solve A x = b in place from _lu_factor's output."""
+    n = b.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            b[k], b[p] = b[p], b[k]
+    for i in range(n):
+        acc = b[i]
+        for j in range(i):
+            acc -= A[i, j] * b[j]
+        b[i] = acc
+    for i in range(n - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc -= A[i, j] * b[j]
+        b[i] = acc / A[i, i]
+
+
+@njit(cache=True)
+def _iteration_matrix(z, h, S, nx, A, piv):
+    """A = ∂F/∂z with the state rows scaled for the trapezoidal rule: I - h/2 ∂f/∂z."""
+    A[:] = 0.0
+    jacobian_kernel(z, A, S)
+    for i in range(nx):
+        for j in range(A.shape[1]):
+            A[i, j] *= -0.5 * h
+        A[i, i] += 1.0
+    return _lu_factor(A, piv)
+
+
+@njit(cache=True)
+def _advance(z, t, t_stop, S, h_nom, h_min, tol, max_iter, max_spread, rec_t, rec_z, nrec, stats):
+    """Trapezoidal steps from t to t_stop (see the module doc). Records every accepted
+    point. Returns (status, t, nrec): 0 reached t_stop, 1 loss of synchronism,
+    2 Newton failed, 3 record buffer full (call again to continue)."""
+    lay = S[0]
+    ng, nx = lay[0], lay[3]
+    N = z.shape[0]
+    F = np.empty(N)
+    R = np.empty(N)
+    A = np.empty((N, N))
+    piv = np.empty(N, np.int64)
+    zprev = np.empty(N)
+    residual_kernel(z, F, S, True)
+    have_lu, lu_h = False, 0.0
+    have_prev, hprev = False, 0.0
+    h = h_nom
+    while t < t_stop - 1e-12:
+        if nrec >= rec_t.shape[0]:
+            return 3, t, nrec
+        h_try, target = h, -1.0
+        if t + h_try > t_stop - 1e-9 * h_nom:
+            h_try, target = t_stop - t, t_stop
+        fn = F[:nx].copy()
+        zn = z.copy()
+        while True:
+            if have_prev:
+                zk = zn + (zn - zprev) * (h_try / hprev)
+            else:
+                zk = zn.copy()
+            residual_kernel(zk, F, S, False)
+            ok, fresh, prev = False, False, np.inf
+            if not have_lu or lu_h != h_try:
+                stats[2] += 1
+                if not _iteration_matrix(zk, h_try, S, nx, A, piv):
+                    return 2, t, nrec
+                have_lu, lu_h, fresh = True, h_try, True
+            it = 0
+            while it < max_iter:
+                for k in range(nx):
+                    R[k] = zk[k] - zn[k] - 0.5 * h_try * (F[k] + fn[k])
+                R[nx:] = F[nx:]
+                _lu_solve(A, piv, R)
+                stats[1] += 1
+                err = 0.0
+                for k in range(N):
+                    zk[k] -= R[k]
+                    if abs(R[k]) > err or not np.isfinite(R[k]):
+                        err = abs(R[k]) if np.isfinite(R[k]) else np.inf
+                if not np.isfinite(err):
+                    break
+                # converged when the update, or the error left after it as estimated from
+                # the contraction rate (rho/(1-rho)·|dz|), is below tol
+                rho = err / prev if prev < np.inf else 1.0
+                if err < tol or (rho < 0.5 and rho / (1.0 - rho) * err < tol):
+                    ok = True
+                    break
+                residual_kernel(zk, F, S, False)
+                if not fresh and (err > 0.25 * prev or it >= 3):
+                    # a stale matrix converges too slowly: refactorize at this iterate
+                    stats[2] += 1
+                    if not _iteration_matrix(zk, h_try, S, nx, A, piv):
+                        break
+                    fresh, prev = True, np.inf
+                    it += 1
+                    continue
+                if fresh and it >= 3 and err > 0.5 * prev:
+                    break      # no longer contracting: give up on this step size
+                prev = err
+                it += 1
+            if ok:
+                break
+            have_lu = False
+            if not fresh:
+                continue       # retry once with a matrix made at the predictor
+            stats[3] += 1
+            h_try *= 0.5
+            target = -1.0
+            if h_try < h_min:
+                return 2, t, nrec
+        end_step_kernel(zk, S)      # discrete limits (the exciter's non-windup clip)
+        zprev[:] = zn
+        hprev, have_prev = h_try, True
+        z[:] = zk
+        t = t + h_try
+        if target >= 0.0 and abs(t - target) < 1e-9 * h_nom:
+            t = target
+        stats[0] += 1
+        if h_try < h:
+            h = min(h_nom, 2.0 * h_try)
+        # history term of the next step (also re-decides limiter locks)
+        residual_kernel(z, F, S, True)
+        rec_t[nrec] = t
+        rec_z[nrec] = z
+        nrec += 1
+        d = z[:ng]
+        if d.max() - d.min() > max_spread:
+            return 1, t, nrec
+    return 0, t, nrec
 
 
 def integrate(system, t_end: float, events: list[Event], opts: Options | None = None,
               z0: np.ndarray | None = None) -> Trajectory:
     """Integrate ``system`` (a DynamicSystem) from t = 0 to ``t_end``."""
     o = opts or Options()
-    nx, N = system.nx, system.N
+    N = system.N
     z = (system.z0 if z0 is None else z0).copy()
     events = sorted(events, key=lambda e: e.t)
     topologies = [None] + [e.topology for e in events]
-    cur = 0
     system.set_topology(None)
-    dsl = system.sl["delta"]
-    rec = _Recorder(N, int(t_end / o.h * 1.1) + 64)
-    stats = {"steps": 0, "newton_iterations": 0, "jacobians": 0, "step_rejections": 0,
-             "min_step": o.h}
-    diag = np.arange(nx)
+    cap = int(t_end / o.h * 1.1) + 64
+    rec_t, rec_z = np.empty(cap), np.empty((cap, N))
+    topo = np.zeros(cap, dtype=np.int16)
+    stats = np.zeros(4, dtype=np.int64)   # steps, Newton iterations, Jacobians, rejections
     F = np.empty(N)
-    R = np.empty(N)
     system.residual(z, F, update_discrete=True)
-    rec.add(0.0, z, cur)
-    t, h, ev_i = 0.0, o.h, 0
-    lu = piv = None
-    lu_h = None
-    z_prev = None      # previous accepted point, for the predictor
-    h_prev = None
+    rec_t[0], rec_z[0] = 0.0, z
+    nrec, t, cur = 1, 0.0, 0
     status, message, t_unst = "ok", "", None
-
-    def factor(zk, hh):
-        A = system.jacobian(zk)
-        A[:nx] *= -0.5 * hh
-        A[diag, diag] += 1.0
-        stats["jacobians"] += 1
-        lu_, piv_, info = dgetrf(A, overwrite_a=True)
-        if info > 0:
-            raise np.linalg.LinAlgError("singular iteration matrix")
-        return lu_, piv_
-
-    while t < t_end - 1e-12:
-        t_next_ev = events[ev_i].t if ev_i < len(events) else np.inf
-        h_try, t_target = h, None
-        if t + h_try > t_end - 1e-9 * o.h:
-            h_try, t_target = t_end - t, t_end
-        if t + h_try > t_next_ev - 1e-9 * o.h:
-            h_try, t_target = t_next_ev - t, t_next_ev
-        fn = F[:nx].copy()
-        zn = z
+    for k in range(len(events) + 1):
+        t_stop = events[k].t if k < len(events) else t_end
+        t_stop = min(t_stop, t_end)
         while True:
-            # predictor: linear extrapolation through the last two points
-            if z_prev is not None:
-                zk = zn + (zn - z_prev) * (h_try / h_prev)
-                system.residual(zk, F)
-            else:
-                zk = zn.copy()
-                F[:nx] = fn
-            ok, fresh, prev = False, False, np.inf
-            if lu is None or lu_h != h_try:
-                try:
-                    lu, piv = factor(zk, h_try)
-                except np.linalg.LinAlgError:
-                    lu = None
-                    break
-                lu_h, fresh = h_try, True
-            for it in range(o.max_iter):
-                np.subtract(zk[:nx], zn[:nx], out=R[:nx])
-                R[:nx] -= 0.5 * h_try * (F[:nx] + fn)
-                R[nx:] = F[nx:]
-                dz, info = dgetrs(lu, piv, R)
-                stats["newton_iterations"] += 1
-                zk -= dz
-                err = np.max(np.abs(dz))
-                if not np.isfinite(err):
-                    break
-                # converged when the update, or the error left after it as estimated
-                # from the contraction rate (rho/(1-rho)·|dz|), is below tol
-                rho = err / prev if prev < np.inf else 1.0
-                if err < o.tol or (rho < 0.5 and rho / (1.0 - rho) * err < o.tol):
-                    ok = True
-                    break
-                system.residual(zk, F)
-                if not fresh and (err > 0.25 * prev or it >= 3):
-                    # a stale matrix converges too slowly: refactorize at this iterate
-                    lu, piv = factor(zk, h_try)
-                    fresh, prev = True, np.inf
-                    continue
-                if fresh and it >= 3 and err > 0.5 * prev:
-                    break      # no longer contracting: give up on this step size
-                prev = err
-            if ok:
+            code, t, n2 = _advance(z, t, t_stop, system.S, o.h, o.h_min, o.tol, o.max_iter, o.max_spread,
+                                   rec_t, rec_z, nrec, stats)
+            topo[nrec:n2] = cur
+            nrec = n2
+            if code != 3:
                 break
-            lu = None
-            if not fresh:
-                continue       # retry once with a matrix made at the predictor
-            stats["step_rejections"] += 1
-            h_try *= 0.5
-            if h_try < o.h_min:
-                status = "newton_failed"
-                message = (f"Newton did not converge at t = {t:.6f} s even with a step of "
-                           f"{h_try * 2:.2e} s")
-                break
-        if status != "ok":
+            rec_t = np.concatenate([rec_t, np.empty_like(rec_t)])
+            rec_z = np.concatenate([rec_z, np.empty_like(rec_z)])
+            topo = np.concatenate([topo, np.zeros_like(topo)])
+        if code == 1:
+            status, t_unst = "unstable", t
+            message = (f"loss of synchronism at t = {t:.4f} s (rotor-angle spread above "
+                       f"{np.degrees(o.max_spread):.0f} deg)")
             break
-        system.end_step(zk)
-        z_prev, h_prev = zn, h_try
-        z = zk
-        # land exactly on event and end times (no accumulated round-off)
-        t = t + h_try
-        if t_target is not None and abs(t - t_target) < 1e-9 * o.h:
-            t = t_target
-        stats["steps"] += 1
-        stats["min_step"] = min(stats["min_step"], h_try)
-        # history term of the next step (also re-decides limiter locks)
-        system.residual(z, F, update_discrete=True)
-        rec.add(t, z, cur)
-        if h_try < h:
-            h = min(o.h, 2 * h_try)
-        d = z[dsl]
-        if d.max() - d.min() > o.max_spread and t_unst is None:
-            t_unst = t
-            if o.stop_on_unstable:
-                status = "unstable"
-                message = (f"loss of synchronism at t = {t:.4f} s (rotor-angle spread above "
-                           f"{np.degrees(o.max_spread):.0f} deg)")
-                break
-        while ev_i < len(events) and abs(events[ev_i].t - t) < 1e-9:
-            cur = ev_i + 1
-            system.set_topology(events[ev_i].topology)
-            z, ok = _algebraic_jump(system, z, o)
-            if not ok:
-                status, message = "newton_failed", f"network solution failed after event at t = {t:.6f} s"
-                break
-            system.residual(z, F, update_discrete=True)
-            rec.add(t, z, cur)
-            lu, z_prev, h = None, None, o.h
-            ev_i += 1
-        if status != "ok":
+        if code == 2:
+            status = "newton_failed"
+            message = f"Newton did not converge at t = {t:.6f} s even with a step of {o.h_min:.1e} s"
             break
-    if status == "ok" and t_unst is not None:
-        status = "unstable"
-    n = rec.n
-    return Trajectory(rec.t[:n].copy(), rec.z[:n].copy(), rec.topo[:n].copy(), topologies,
-                      status, message, t_unst, stats)
+        if k == len(events) or t >= t_end - 1e-12:
+            break
+        # the event: switch the network, solve the algebraic jump with the states held
+        cur = k + 1
+        system.set_topology(events[k].topology)
+        z, ok = _algebraic_jump(system, z, o)
+        if not ok:
+            status, message = "newton_failed", f"network solution failed after event at t = {t:.6f} s"
+            break
+        if nrec >= len(rec_t):
+            rec_t = np.concatenate([rec_t, np.empty_like(rec_t)])
+            rec_z = np.concatenate([rec_z, np.empty_like(rec_z)])
+            topo = np.concatenate([topo, np.zeros_like(topo)])
+        rec_t[nrec], rec_z[nrec], topo[nrec] = t, z, cur
+        nrec += 1
+    st = {"steps": int(stats[0]), "newton_iterations": int(stats[1]), "jacobians": int(stats[2]),
+          "step_rejections": int(stats[3])}
+    return Trajectory(rec_t[:nrec].copy(), rec_z[:nrec].copy(), topo[:nrec].copy(), topologies,
+                      status, message, t_unst, st)
 
 
 def _algebraic_jump(system, z, o: Options):
@@ -226,7 +288,7 @@ def _algebraic_jump(system, z, o: Options):
     z = z.copy()
     F = np.empty(system.N)
     for _ in range(o.max_iter):
-        system.residual(z, F)
+        system.residual(z, F, update_discrete=True)
         dy = np.linalg.solve(system.jacobian(z)[nx:, nx:], -F[nx:])
         z[nx:] += dy
         if np.max(np.abs(dy)) < o.tol:

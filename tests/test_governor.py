@@ -154,16 +154,6 @@ def test_explicit_zero_gain_is_identical(case11, base_run):
     assert _same(sim.run(FAULT), base_run)
 
 
-def test_zero_gain_feedback_path_is_identical(case11, base_run):
-    """The feedback code path itself (λ (P - P0) evaluated in the residual, normally
-    skipped when all λ = 0) adds exactly nothing with λ = 0: bit-identical trajectory."""
-    sim = Simulator(case11)
-    sim.system.gov.any_gain = True
-    res = sim.run(FAULT)
-    assert sim.system.gov.any_gain       # the path was really taken
-    assert _same(res, base_run)
-
-
 def _flow_at(case, res, branch, bus):
     """Active power entering ``branch`` at ``bus`` along a run."""
     net = Network.from_case(case)

@@ -9,15 +9,58 @@ state), vf (field voltage), all pu. With kf = Kf/Tf:
     dvf/dt = (vr - (Ke + Se(vf)) vf) / Te,   Se(vf) = Ae exp(Be |vf|)
 
 The amplifier limit is non-windup: while vr sits at a limit and its derivative points
-outward, the derivative is zero. The lock is decided at the start of each step and
-vr is clipped to its limits at the end of each step.
+outward, the derivative is zero. The lock is decided at the start of each step
+(``free`` = 0 where held) and vr is clipped to its limits at the end of each step.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 STATES = ("vm", "vr", "rf", "vf")
+
+KA, TA, KF, TF, KE, TE, TR, AE, BE, VRMAX, VRMIN, VREF = range(12)
+
+
+@njit(cache=True)
+def rhs(p, free, update_lock, Vt, vm, vr, rf, vf, d_vm, d_vr, d_rf, d_vf):
+    """Right-hand sides into (d_vm, d_vr, d_rf, d_vf). With ``update_lock`` the limit
+    lock ``free`` (1.0 free, 0.0 held) is re-decided from this point first."""
+    kf = p[KF] / p[TF]
+    se = p[AE] * np.exp(p[BE] * np.abs(vf))
+    d_vm[:] = (Vt - vm) / p[TR]
+    raw = (p[KA] * (p[VREF] - vm - rf - kf * vf) - vr) / p[TA]
+    if update_lock:
+        for k in range(vr.shape[0]):
+            held = (vr[k] >= p[VRMAX, k] and raw[k] > 0.0) or (vr[k] <= p[VRMIN, k] and raw[k] < 0.0)
+            free[k] = 0.0 if held else 1.0
+    d_vr[:] = raw * free
+    d_rf[:] = -(kf * vf + rf) / p[TF]
+    d_vf[:] = (vr - (p[KE] + se) * vf) / p[TE]
+
+
+@njit(cache=True)
+def jacobian(p, free, vf):
+    """Nonzero partial derivatives, each an array over exciters, in the order
+    d(vm)/d(Vt, vm); d(vr)/d(vm, rf, vf, vr); d(rf)/d(vf, rf); d(vf)/d(vr, vf)."""
+    kf = p[KF] / p[TF]
+    se = p[AE] * np.exp(p[BE] * np.abs(vf))
+    g = free / p[TA]
+    return (1.0 / p[TR], -1.0 / p[TR],
+            -p[KA] * g, -p[KA] * g, -p[KA] * kf * g, -g,
+            -kf / p[TF], -1.0 / p[TF],
+            1.0 / p[TE], -(p[KE] + se * (1.0 + p[BE] * np.abs(vf))) / p[TE])
+
+
+@njit(cache=True)
+def clip_limits(p, vr):
+    """Hold vr inside [vrmin, vrmax] (in place), after each accepted step."""
+    for k in range(vr.shape[0]):
+        if vr[k] > p[VRMAX, k]:
+            vr[k] = p[VRMAX, k]
+        elif vr[k] < p[VRMIN, k]:
+            vr[k] = p[VRMIN, k]
 
 
 class DC1Exciters:
@@ -27,10 +70,14 @@ class DC1Exciters:
         for k in ("Ka", "Ta", "Kf", "Tf", "Ke", "Te", "Tr", "Ae", "Be", "vrmax", "vrmin"):
             setattr(self, k, p(k))
         self.kf = self.Kf / self.Tf
-        self.vref = np.zeros(self.n)
-        self.lock = np.zeros(self.n)   # +1 held at vrmax, -1 at vrmin, 0 free
-        self.free = np.ones(self.n, dtype=bool)
-        self.all_free = True
+        self.params = np.zeros((12, self.n))
+        self.params[:11] = [getattr(self, k) for k in ("Ka", "Ta", "Kf", "Tf", "Ke", "Te", "Tr", "Ae", "Be",
+                                                        "vrmax", "vrmin")]
+        self.free = np.ones(self.n)
+
+    @property
+    def vref(self):
+        return self.params[VREF]
 
     def saturation(self, vf):
         return self.Ae * np.exp(self.Be * np.abs(vf))
@@ -42,42 +89,6 @@ class DC1Exciters:
         if np.any(vr0 > self.vrmax) or np.any(vr0 < self.vrmin):
             raise ValueError("initial amplifier output outside [vrmin, vrmax]")
         rf0 = -self.kf * vf0
-        self.vref = V0 + vr0 / self.Ka
-        self.lock[:] = 0.0
-        self.free[:] = True
-        self.all_free = True
+        self.params[VREF] = V0 + vr0 / self.Ka
+        self.free[:] = 1.0
         return V0.copy(), vr0, rf0, vf0.copy()
-
-    def rhs(self, out, Vt, vm, vr, rf, vf, update_lock: bool = False):
-        """Right-hand sides written into ``out`` = (dvm, dvr, drf, dvf) views.
-
-        ``update_lock`` re-decides the amplifier lock from the current point (start of a step).
-        """
-        Se = self.saturation(vf)
-        np.divide(Vt - vm, self.Tr, out=out[0])
-        dvr = (self.Ka * (self.vref - vm - rf - self.kf * vf) - vr) / self.Ta
-        if update_lock:
-            self.lock = np.where((vr >= self.vrmax) & (dvr > 0), 1.0,
-                                 np.where((vr <= self.vrmin) & (dvr < 0), -1.0, 0.0))
-            self.free = self.lock == 0.0
-            self.all_free = bool(self.free.all())
-        out[1][:] = dvr if self.all_free else np.where(self.free, dvr, 0.0)
-        np.divide(-(self.kf * vf + rf), self.Tf, out=out[2])
-        np.divide(vr - (self.Ke + Se) * vf, self.Te, out=out[3])
-
-    def jacobian(self, vf):
-        """Nonzero partial derivatives keyed (state, variable); variable "Vt" is the
-        terminal voltage magnitude."""
-        Se = self.saturation(vf)
-        g = self.free / self.Ta
-        return {
-            ("vm", "Vt"): 1.0 / self.Tr, ("vm", "vm"): -1.0 / self.Tr,
-            ("vr", "vm"): -self.Ka * g, ("vr", "rf"): -self.Ka * g,
-            ("vr", "vf"): -self.Ka * self.kf * g, ("vr", "vr"): -g,
-            ("rf", "vf"): -self.kf / self.Tf, ("rf", "rf"): -1.0 / self.Tf,
-            ("vf", "vr"): 1.0 / self.Te,
-            ("vf", "vf"): -(self.Ke + Se * (1.0 + self.Be * np.abs(vf))) / self.Te,
-        }
-
-    def clip(self, vr):
-        return np.clip(vr, self.vrmin, self.vrmax)

@@ -12,35 +12,78 @@ Park frame: v_d + j v_q = V e^{-j(δ - π/2)}; the stator is algebraic:
 
 A classical machine is the same with x'q = xq = x'd and T'd0 = T'q0 = ∞, so e' is
 constant. H = ∞ makes an infinite bus (ω stays 1).
+
+The equations live in the compiled kernels ``stator``, ``stator_gradients`` and
+``rhs`` below; Python callers and the compiled integrator use the same kernels.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
+from numba import njit
 
 STATES = ("delta", "omega", "eq1", "ed1")
 
 # Rows of the local gradient arrays: derivatives with respect to these variables.
 LOCAL = ("delta", "eq1", "ed1", "vr", "vi")
 
+# Rows of the packed parameter array (see Machines.params).
+M_, D_, RA, XD1, XQ1, KD, KQ, TD01, TQ01 = range(9)
 
-@dataclass
-class Stator:
-    """Stator solution for all machines, with gradients w.r.t. LOCAL (shape (5, n))."""
-    vd: np.ndarray
-    vq: np.ndarray
-    id: np.ndarray
-    iq: np.ndarray
-    Ir: np.ndarray   # injected current, network frame (real part)
-    Ii: np.ndarray
-    pe: np.ndarray
-    did: np.ndarray
-    diq: np.ndarray
-    dIr: np.ndarray
-    dIi: np.ndarray
-    dpe: np.ndarray
+
+@njit(cache=True)
+def stator(p, delta, eq1, ed1, vr, vi):
+    """Stator solution for all machines: (sin δ, cos δ, vd, vq, id, iq, Ir, Ii, pe).
+    (Ir, Ii) is the current injected into the network in its (real, imaginary) frame."""
+    ra, xd1, xq1 = p[RA], p[XD1], p[XQ1]
+    s = np.sin(delta)
+    c = np.cos(delta)
+    vd = vr * s - vi * c
+    vq = vr * c + vi * s
+    a = ed1 - vd
+    b = eq1 - vq
+    det = ra * ra + xd1 * xq1
+    id_ = (ra * a + xq1 * b) / det
+    iq = (ra * b - xd1 * a) / det
+    Ir = id_ * s + iq * c
+    Ii = iq * s - id_ * c
+    pe = vd * id_ + vq * iq + ra * (id_ * id_ + iq * iq)
+    return s, c, vd, vq, id_, iq, Ir, Ii, pe
+
+
+@njit(cache=True)
+def stator_gradients(p, delta, eq1, ed1, vr, vi):
+    """Gradients of (id, iq, Ir, Ii, pe) with respect to LOCAL, each of shape (5, n)."""
+    s, c, vd, vq, id_, iq, Ir, Ii, pe = stator(p, delta, eq1, ed1, vr, vi)
+    ra, xd1, xq1 = p[RA], p[XD1], p[XQ1]
+    det = ra * ra + xd1 * xq1
+    n = delta.shape[0]
+    dvd = np.zeros((5, n))
+    dvq = np.zeros((5, n))
+    dvd[0], dvd[3], dvd[4] = vq, s, -c
+    dvq[0], dvq[3], dvq[4] = -vd, c, s
+    da = -dvd
+    da[2] += 1.0          # a = e'd - vd
+    db = -dvq
+    db[1] += 1.0          # b = e'q - vq
+    did = (ra * da + xq1 * db) / det
+    diq = (ra * db - xd1 * da) / det
+    dIr = s * did + c * diq
+    dIi = s * diq - c * did
+    dIr[0] += id_ * c - iq * s
+    dIi[0] += iq * c + id_ * s
+    dpe = dvd * id_ + vd * did + dvq * iq + vq * diq + 2.0 * ra * (id_ * did + iq * diq)
+    return did, diq, dIr, dIi, dpe
+
+
+@njit(cache=True)
+def rhs(p, omega_b, omega, eq1, ed1, pe, id_, iq, pm, vf, d_delta, d_omega, d_eq1, d_ed1):
+    """Right-hand sides (dδ, dω, de'q, de'd), written into the given arrays."""
+    dw = omega - 1.0
+    d_delta[:] = omega_b * dw
+    d_omega[:] = (pm - pe - p[D_] * dw) / p[M_]
+    d_eq1[:] = (vf - eq1 - p[KD] * id_) / p[TD01]
+    d_ed1[:] = (p[KQ] * iq - ed1) / p[TQ01]
 
 
 class Machines:
@@ -54,11 +97,11 @@ class Machines:
         self.D, self.ra = p("D"), p("ra")
         self.xd, self.xd1, self.xq, self.xq1 = p("xd"), p("xd1"), p("xq"), p("xq1")
         self.Td01, self.Tq01 = p("Td01"), p("Tq01")
-        self.det = self.ra ** 2 + self.xd1 * self.xq1
-        self.has_ra = bool(np.any(self.ra != 0))
-        self.kd = (self.xd - self.xd1)       # multiplies i_d in de'q/dt
-        self.kq = (self.xq - self.xq1)       # multiplies i_q in de'd/dt
+        self.kd = self.xd - self.xd1       # multiplies i_d in de'q/dt
+        self.kq = self.xq - self.xq1       # multiplies i_q in de'd/dt
         self.classical = np.array([m.model == "classical" for m in machines])
+        self.params = np.array([self.M, self.D, self.ra, self.xd1, self.xq1, self.kd, self.kq,
+                                self.Td01, self.Tq01]).reshape(9, self.n)
 
     def initialize(self, V: np.ndarray, S: np.ndarray):
         """Initial δ, e'q, e'd, field voltage vf and mechanical power pm from the terminal
@@ -71,47 +114,5 @@ class Machines:
         eq1 = vq + self.ra * iq + self.xd1 * id_
         ed1 = vd + self.ra * id_ - self.xq1 * iq
         pm = vd * id_ + vq * iq + self.ra * (id_ ** 2 + iq ** 2)
-        vf = eq1 + (self.xd - self.xd1) * id_
+        vf = eq1 + self.kd * id_
         return delta, eq1, ed1, vf, pm
-
-    def currents(self, delta, eq1, ed1, vr, vi):
-        """Stator solution: (sin δ, cos δ, vd, vq, id, iq, Ir, Ii, pe); (Ir, Ii) is the
-        current injected into the network in its own (real, imaginary) frame."""
-        s, c = np.sin(delta), np.cos(delta)
-        vd = vr * s - vi * c
-        vq = vr * c + vi * s
-        a, b = ed1 - vd, eq1 - vq
-        id_ = (self.ra * a + self.xq1 * b) / self.det
-        iq = (self.ra * b - self.xd1 * a) / self.det
-        Ir = id_ * s + iq * c
-        Ii = iq * s - id_ * c
-        pe = vd * id_ + vq * iq
-        if self.has_ra:
-            pe += self.ra * (id_ * id_ + iq * iq)
-        return s, c, vd, vq, id_, iq, Ir, Ii, pe
-
-    def stator(self, delta, eq1, ed1, vr, vi) -> Stator:
-        """``currents`` plus gradients with respect to LOCAL (for the Jacobian)."""
-        s, c, vd, vq, id_, iq, Ir, Ii, pe = self.currents(delta, eq1, ed1, vr, vi)
-        ra, xd1, xq1, det = self.ra, self.xd1, self.xq1, self.det
-        z, o = np.zeros_like(s), np.ones_like(s)
-        dvd = np.stack([vq, z, z, s, -c])
-        dvq = np.stack([-vd, z, z, c, s])
-        da = np.stack([-vq, z, o, -s, c])
-        db = np.stack([vd, o, z, -c, -s])
-        did = (ra * da + xq1 * db) / det
-        diq = (-xd1 * da + ra * db) / det
-        dIr = s * did + c * diq
-        dIi = s * diq - c * did
-        dIr[0] += id_ * c - iq * s
-        dIi[0] += iq * c + id_ * s
-        dpe = dvd * id_ + vd * did + dvq * iq + vq * diq + 2 * ra * (id_ * did + iq * diq)
-        return Stator(vd, vq, id_, iq, Ir, Ii, pe, did, diq, dIr, dIi, dpe)
-
-    def rhs(self, out, omega, eq1, ed1, pe, id_, iq, pm, vf):
-        """Right-hand sides written into ``out`` = (dδ, dω, de'q, de'd) views."""
-        dw = omega - 1.0
-        np.multiply(dw, self.omega_b, out=out[0])
-        np.divide(pm - pe - self.D * dw, self.M, out=out[1])
-        np.divide(vf - eq1 - self.kd * id_, self.Td01, out=out[2])
-        np.divide(self.kq * iq - ed1, self.Tq01, out=out[3])
