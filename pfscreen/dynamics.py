@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .case import Case
+from .errors import InputError
 from numba import njit
 
 from .models import DC1Exciters, Machines, TG2Governors
@@ -114,6 +115,13 @@ class DynamicSystem:
         z0[self.ix["eq1"]] = eq1
         z0[self.ix["ed1"]] = ed1
         if ne:
+            vr0 = (self.exc.Ke + self.exc.saturation(vf0[self.e_gen])) * vf0[self.e_gen]
+            bad = np.flatnonzero((vr0 > self.exc.vrmax) | (vr0 < self.exc.vrmin))
+            if len(bad):
+                k = int(self.e_gen[bad[0]])
+                raise InputError(f"the operating point needs an amplifier output vr0 = {vr0[bad[0]]:.4g} pu, "
+                                 f"outside [vrmin, vrmax] = [{self.exc.vrmin[bad[0]]:g}, {self.exc.vrmax[bad[0]]:g}]",
+                                 case.file, f"generators[{k}].exciter")
             vm, vr, rf, vf = self.exc.initialize(np.abs(Vg[self.e_gen]), vf0[self.e_gen])
             for s, v in zip(exc_mod.STATES, (vm, vr, rf, vf)):
                 z0[self.ix[s]] = v

@@ -136,6 +136,28 @@ def _task_cct(scale, bus, x, gains, start, tol, max_duration):
 # ---------------------------------------------------------------------------------
 # parent side
 
+_KERNELS_LOADED = False
+
+
+def _load_kernels(case) -> None:
+    """Load the compiled kernels in the parent once, so forked workers inherit them
+    instead of each spending ~0.2 s loading them from numba's cache."""
+    global _KERNELS_LOADED
+    if _KERNELS_LOADED:
+        return
+    from .simulation import Simulator
+    try:
+        Simulator(case).run(None, t_end=0.02, keep=False)
+    except Exception:  # noqa: BLE001 - only a warm-up; the workers report real errors
+        pass
+    _KERNELS_LOADED = True
+
+
+def _context():
+    """fork where available: workers start in milliseconds with the kernels loaded."""
+    import multiprocessing as mp
+    return mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+
 class Pool:
     """A pool of ``jobs`` worker processes for one case (``jobs=0``: run in-process)."""
 
@@ -150,7 +172,8 @@ class Pool:
         self.crashes = 0
 
     def _executor(self, workers: int) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+        _load_kernels(self.case)
+        return ProcessPoolExecutor(max_workers=workers, mp_context=_context(), initializer=_init_worker,
                                    initargs=(self.case, self.options, self.metric))
 
     def __enter__(self):

@@ -3,7 +3,7 @@
 
     python scripts/bench.py            # table
     python scripts/bench.py --json     # one JSON object on stdout
-    python scripts/bench.py --quick    # fewer repeats (about a minute less)
+    python scripts/bench.py --quick    # fewer repeats (about half the time)
 
 simulate_ms: one fault simulation on ieee11 (bus-4 fault of 0.10 s at t = 1 s, run to
 5 s after clearing, step 0.01 s), median wall time; steps and us_per_step of that run.
@@ -25,6 +25,12 @@ screening round, right after the jobs=1 and jobs=2 screens, so both see the same
 median over the rounds. pool_efficiency = pool_speedup / cpu_probe_speedup (target
 >= 0.9): how much of what the machine offers the screening pool actually gets.
 
+pool_startup_s: what a fresh pool costs beyond its simulations (process start, imports,
+loading compiled kernels, power flow and models in the worker), from a pool that runs a
+single contingency and the jobs=1 screen; pool_ms_per_sim the per-simulation time
+there. Start-up weighs more the faster a simulation is: the speedup is bounded by
+(start-up + n·t_sim) / (start-up + n·t_sim/2).
+
 screen_s_j1/j2 are the median wall times behind the rates; screen_worker_cpu_s_j1/j2 the
 CPU seconds the workers used in total (equal when the pool adds no work in parallel; a
 wall time much above cpu/jobs means the workers waited for a CPU).
@@ -32,9 +38,11 @@ wall time much above cpu/jobs means the workers waited for a CPU).
 cct_s: wall time of ``screen(..., cct=True)`` of the 6 ieee11 faults with jobs=2 (base
 runs plus bisection to 1 ms, fresh pool each time); cct_simulations the number of runs.
 
-busy_cpus: CPUs' worth of other work on the machine (other processes, steal time),
-sampled for 1 s before and after the benchmark; above 0.2 a warning is printed, because
-the parallel figures then depend on what the other work does at each moment.
+other_load_cpus: CPUs' worth of other work on the machine (other processes, the
+hypervisor's steal time): sampled for 1 s before starting ("start"), and during every
+screening and probe measurement as the CPU time /proc/stat counts minus what this script
+and its workers used ("median", "max" over the measurements). Above 0.25 a warning is
+printed: the parallel figures then depend on what the other work did at each moment.
 
 A section that fails is reported on stderr and as null in the output; the other sections
 still run and the exit code is then 1.
@@ -89,6 +97,58 @@ def replicated_faults(copies: int):
     return base, dataclasses.replace(base, items=items)
 
 
+# ---------------------------------------------------------------------------------
+# other work on the machine
+
+_OTHER: list[float] = []      # CPUs' worth of other work during each parallel measurement
+
+
+def _cpu_times() -> list[int] | None:
+    try:
+        with open("/proc/stat") as f:
+            return [int(v) for v in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+
+
+def _busy_s(a, b) -> float:
+    """CPU seconds (all CPUs) not idle between two /proc/stat samples, steal included."""
+    d = [y - x for x, y in zip(a, b)]
+    idle = d[3] + (d[4] if len(d) > 4 else 0)              # idle + iowait
+    return (sum(d[:8]) - idle) / os.sysconf("SC_CLK_TCK")  # user nice system idle iowait irq softirq steal
+
+
+def _own_cpu() -> float:
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+class OtherLoad:
+    """Measures the CPU used by everything except this script and its (joined) child
+    processes while the block runs, as a number of CPUs; appended to _OTHER. Linux only
+    (no-op elsewhere)."""
+
+    def __enter__(self):
+        self.a, self.c, self.t = _cpu_times(), _own_cpu(), time.perf_counter()
+        return self
+
+    def __exit__(self, *exc):
+        b, dt = _cpu_times(), time.perf_counter() - self.t
+        if self.a is not None and b is not None and len(b) >= 5 and dt > 0 and exc[0] is None:
+            _OTHER.append(max(0.0, (_busy_s(self.a, b) - (_own_cpu() - self.c)) / dt))
+        return False
+
+
+def busy_cpus(interval: float = 1.0) -> float | None:
+    """CPUs' worth of other work (processes, steal time) over ``interval`` s of idling."""
+    a = _cpu_times()
+    time.sleep(interval)
+    b = _cpu_times()
+    if a is None or b is None or len(b) < 5:
+        return None
+    return round(_busy_s(a, b) / interval, 2)
+
+
 def _close(pool) -> None:
     """Shut the pool down and wait for its workers to exit, so that a finished
     measurement leaves no process behind to compete with the next one."""
@@ -109,13 +169,14 @@ def timed_screen(case, cset, jobs: int, cpu: list | None = None, **kw):
     from pfscreen.pool import Pool
     from pfscreen.screening import screen
     c0 = _children_cpu()
-    t0 = time.perf_counter()
-    pool = Pool(case, jobs=jobs)
-    try:
-        res = screen(case, cset, pool=pool, **kw)
-        wall = time.perf_counter() - t0
-    finally:
-        _close(pool)
+    with OtherLoad():
+        t0 = time.perf_counter()
+        pool = Pool(case, jobs=jobs)
+        try:
+            res = screen(case, cset, pool=pool, **kw)
+            wall = time.perf_counter() - t0
+        finally:
+            _close(pool)
     if cpu is not None:
         cpu.append(_children_cpu() - c0)     # workers are joined by now, so counted
     return wall, res
@@ -143,7 +204,12 @@ def bench_pool(repeats: int, copies: int, probe_s: float) -> dict:
     singles, pars, speedups = [], [], []
     penalties = {}
     probe_error = None
+    one = dataclasses.replace(base, items=base.items[:1])
+    startup = []
     for _ in range(repeats):
+        wall1, res = timed_screen(case, one, 1)      # a pool that runs a single contingency
+        _check(res, "screen of one contingency")
+        startup.append(wall1)
         for jobs in (1, 2):
             wall, res = timed_screen(case, cset, jobs, cpus[jobs])
             _check(res, f"screen jobs={jobs}")
@@ -165,11 +231,15 @@ def bench_pool(repeats: int, copies: int, probe_s: float) -> dict:
         print("bench: warning: jobs=1 and jobs=2 gave different penalties", file=sys.stderr)
     r1 = statistics.median(n / t for t in times[1])
     r2 = statistics.median(n / t for t in times[2])
+    # jobs=1: wall = start-up + n·t_sim; a one-contingency pool: start-up + t_sim
+    t_one = statistics.median(startup)
+    t_sim = max(0.0, (statistics.median(times[1]) - t_one) / (n - 1)) if n > 1 else float("nan")
     out = {"screen_simulations": n, "screen_per_s_j1": r1, "screen_per_s_j2": r2,
            "screen_s_j1": statistics.median(times[1]), "screen_s_j2": statistics.median(times[2]),
            "pool_speedup": r2 / r1,
            "screen_worker_cpu_s_j1": statistics.median(cpus[1]),
-           "screen_worker_cpu_s_j2": statistics.median(cpus[2])}
+           "screen_worker_cpu_s_j2": statistics.median(cpus[2]),
+           "pool_ms_per_sim": t_sim * 1e3, "pool_startup_s": t_one - t_sim if t_sim == t_sim else None}
     if speedups:
         out.update({"cpu_probe_single_s": statistics.median(singles),
                     "cpu_probe_parallel_s": statistics.median(pars),
@@ -230,16 +300,17 @@ def _run_probe(ctx, n: int, procs: int) -> float:
     queue = ctx.Queue()
     barrier = ctx.Barrier(procs) if procs > 1 else None
     ps = [ctx.Process(target=_probe_child, args=(n, barrier, queue), daemon=True) for _ in range(procs)]
-    for p in ps:
-        p.start()
-    try:
-        out = [queue.get(timeout=300) for _ in range(procs)]
-    finally:
+    with OtherLoad():
         for p in ps:
-            p.join(timeout=10)
-            if p.is_alive():
-                p.terminate()
-                p.join()
+            p.start()
+        try:
+            out = [queue.get(timeout=300) for _ in range(procs)]
+        finally:
+            for p in ps:
+                p.join(timeout=10)
+                if p.is_alive():
+                    p.terminate()
+                    p.join()
     for o in out:
         if o[0] == "error":
             raise RuntimeError(f"probe process failed: {o[1]}")
@@ -261,30 +332,6 @@ def calibrate_probe(target_s: float) -> int:
 
 # ---------------------------------------------------------------------------------
 
-def _cpu_times() -> list[int] | None:
-    try:
-        with open("/proc/stat") as f:
-            return [int(v) for v in f.readline().split()[1:]]
-    except (OSError, ValueError):
-        return None
-
-
-def busy_cpus(interval: float = 1.0) -> float | None:
-    """How many CPUs' worth of work other processes (and the hypervisor, as steal time)
-    take, sampled over ``interval`` seconds while this script idles. Linux only."""
-    a = _cpu_times()
-    time.sleep(interval)
-    b = _cpu_times()
-    if a is None or b is None or len(a) < 4:
-        return None
-    d = [y - x for x, y in zip(a, b)]
-    total = sum(d[:8])                        # user nice system idle iowait irq softirq steal
-    if total <= 0:
-        return None
-    idle = d[3] + (d[4] if len(d) > 4 else 0)
-    return round((1.0 - idle / total) * mp.cpu_count(), 2)
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", action="store_true", help="print one JSON object")
@@ -304,33 +351,42 @@ def main() -> int:
     out: dict = {}
     errors: dict = {}
     busy0 = busy_cpus()
+    # The pool sections run first, while this process has not run a simulation: the
+    # workers are forked from it, and a parent that already holds compiled (numba)
+    # kernels would spare them the start-up a real `pfscreen screen` pays.
     sections = [
-        ("simulate", lambda: bench_simulate(rep), ("simulate_ms", "steps", "us_per_step")),
         ("pool + cpu probe", lambda: bench_pool(prep, a.copies, 0.5 if a.quick else 1.0),
          ("screen_per_s_j1", "screen_per_s_j2", "pool_speedup", "cpu_probe_speedup")),
         ("cct", lambda: bench_cct(cct_rep), ("cct_s",)),
+        ("simulate", lambda: bench_simulate(rep), ("simulate_ms", "steps", "us_per_step")),
     ]
+    parts: dict = {}
     for name, fn, keys in sections:
         if not a.json:
             print(f"bench: {name} ...", file=sys.stderr, flush=True)
         try:
-            out.update(fn())
+            parts[name] = fn()
         except Exception as exc:  # noqa: BLE001 - report, go on with the others
             errors[name] = f"{type(exc).__name__}: {exc}"
             print(f"bench: {name} failed: {errors[name]}", file=sys.stderr)
             traceback.print_exc(file=sys.stderr)
-            for k in keys:
-                out.setdefault(k, None)
+            parts[name] = dict.fromkeys(keys)
+    for name in ("simulate", "pool + cpu probe", "cct"):     # report order
+        out.update(parts[name])
     ps, cs = out.get("pool_speedup"), out.get("cpu_probe_speedup")
     out["pool_efficiency"] = ps / cs if ps and cs else None
     out["cpus"] = mp.cpu_count()
-    out["busy_cpus"] = {"start": busy0, "end": busy_cpus()}
-    worst = max((v for v in out["busy_cpus"].values() if v is not None), default=None)
-    if worst is not None and worst > 0.2:
-        # other work was running: it takes CPU from the pool and the probe at different
-        # moments, so the parallel figures scatter
-        print(f"bench: warning: other work used {worst:.2f} of {out['cpus']} CPUs before or after the "
-              "benchmark; parallel figures are unreliable", file=sys.stderr)
+    during = sorted(_OTHER)
+    out["other_load_cpus"] = {"start": busy0,
+                              "median": round(statistics.median(during), 2) if during else None,
+                              "max": round(during[-1], 2) if during else None}
+    worst = max((v for v in (busy0, during[-1] if during else None) if v is not None), default=None)
+    if worst is not None and worst > 0.25:
+        # other work takes CPU from the pool and from the probe at different moments,
+        # so the parallel figures (and their ratio) scatter
+        print(f"bench: warning: other work used up to {worst:.2f} of {out['cpus']} CPUs during the "
+              "benchmark; the parallel figures are unreliable, run it again on a quiet machine",
+              file=sys.stderr)
     out["repeats"] = {"simulate": rep, "screen": prep, "cct": cct_rep}
     if errors:
         out["errors"] = errors
