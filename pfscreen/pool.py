@@ -58,7 +58,16 @@ def _simulator(scale: float):
 
 
 def run_task(task: tuple) -> dict:
-    """Execute one task in this process. Never raises: failures come back as results."""
+    """Execute one task in this process. Never raises: failures come back as results.
+    ``task_s`` in the result is the time the task took here (for pool utilization)."""
+    import time
+    t0 = time.perf_counter()
+    r = _run_task(task)
+    r["task_s"] = time.perf_counter() - t0
+    return r
+
+
+def _run_task(task: tuple) -> dict:
     kind = task[0]
     try:
         if kind == "sim":
@@ -170,6 +179,7 @@ class Pool:
         self._ex: ProcessPoolExecutor | None = None
         self.tasks_run = 0
         self.crashes = 0
+        self.busy_s = 0.0       # summed task time in the workers (utilization = busy / (wall · jobs))
 
     def _executor(self, workers: int) -> ProcessPoolExecutor:
         _load_kernels(self.case)
@@ -198,6 +208,7 @@ class Pool:
         def done(i, r):
             results[i] = r
             self.tasks_run += 1
+            self.busy_s += r.get("task_s", 0.0)
             if on_result is not None:
                 on_result(i, r)
 

@@ -38,6 +38,14 @@ wall time much above cpu/jobs means the workers waited for a CPU).
 cct_s: wall time of ``screen(..., cct=True)`` of the 6 ieee11 faults with jobs=2 (base
 runs plus bisection to 1 ms, fresh pool each time); cct_simulations the number of runs.
 
+optimize_s, optimize_simulations: one ``optimize`` of ieee11 faults 7-9 (0.24 s) at the first
+load scale (0.5, 0.55, ...) where they violate their margins with λ = 0 (optimize_scale),
+2 workers; optimize_pool_utilization = summed task time in the workers / (wall · 2).
+
+sweep_s, sweep_simulations_per_s: the paper's whole load sweep (ieee11, faults 4-9 at
+0.24 s, 18 scales 0.5:1.35:0.05, every re-optimization) on 2 workers, with the pool
+utilization during it and the sweep's result (largest scales with λ = 0 and adaptive).
+
 other_load_cpus: CPUs' worth of other work on the machine (other processes, the
 hypervisor's steal time): sampled for 1 s before starting ("start"), and during every
 screening and probe measurement as the CPU time /proc/stat counts minus what this script
@@ -267,6 +275,76 @@ def bench_cct(repeats: int) -> dict:
     return {"cct_s": statistics.median(times), "cct_simulations": sims}
 
 
+def _f789():
+    from dataclasses import replace
+
+    from pfscreen.contingencies import load_contingencies
+    cs = load_contingencies(FAULTS)
+    return replace(cs, items=tuple(c for c in cs if c.bus in (7, 8, 9)))
+
+
+def bench_optimize(repeats: int) -> dict:
+    """optimize on ieee11, faults 7-9 at 0.24 s, at the first load scale (step 0.05 from
+    0.5) where they violate their margins with λ = 0; 2 workers."""
+    import numpy as np
+
+    from pfscreen import load_case
+    from pfscreen.optimization import optimize
+    from pfscreen.pool import Pool
+    from pfscreen.screening import screen
+    base = load_case(CASE)
+    cs = _f789()
+    scale = None
+    with Pool(base, jobs=2) as pool:
+        for s in np.round(np.arange(0.5, 1.5001, 0.05), 10):
+            if screen(base.scaled(float(s)), cs, pool=pool).p_sys > 0:
+                scale = float(s)
+                break
+    if scale is None:
+        raise RuntimeError("faults 7-9 never violate their margins up to scale 1.5")
+    case = base.scaled(scale)
+    times, util, sims = [], [], 0
+    for _ in range(repeats):
+        with Pool(case, jobs=2) as pool:
+            t0 = time.perf_counter()
+            res = optimize(case, cs, pool=pool)
+            wall = time.perf_counter() - t0
+        if not res.converged:
+            raise RuntimeError(f"optimize did not reach P_sys = 0: {res.stop_reason}")
+        times.append(wall)
+        util.append(pool.busy_s / (wall * 2))
+        sims = res.simulations
+    return {"optimize_s": statistics.median(times), "optimize_simulations": sims, "optimize_scale": scale,
+            "optimize_pool_utilization": statistics.median(util)}
+
+
+def bench_sweep(repeats: int) -> dict:
+    """The paper's whole load sweep: ieee11, faults 4-9 at 0.24 s, scales 0.5:1.35:0.05
+    (18 scales), every re-optimization; 2 workers."""
+    from pfscreen import load_case
+    from pfscreen.contingencies import load_contingencies
+    from pfscreen.pool import Pool
+    from pfscreen.screening import parse_scan
+    from pfscreen.sweep import sweep
+    case = load_case(CASE)
+    cs = load_contingencies(FAULTS)
+    scales = parse_scan("0.5:1.35:0.05")
+    times, util, sims, res = [], [], 0, None
+    for _ in range(repeats):
+        with Pool(case, jobs=2) as pool:
+            t0 = time.perf_counter()
+            res = sweep(case, cs, scales, pool=pool)
+            wall = time.perf_counter() - t0
+        times.append(wall)
+        util.append(pool.busy_s / (wall * 2))
+        sims = res.simulations
+    med = statistics.median(times)
+    return {"sweep_s": med, "sweep_simulations": sims, "sweep_simulations_per_s": sims / med,
+            "sweep_pool_utilization": statistics.median(util), "sweep_scales": len(scales),
+            "sweep_max_scale_fixed": res.max_scale_fixed, "sweep_max_scale_adaptive": res.max_scale_adaptive,
+            "sweep_gain_sets": len(res.gain_sets) - 1}
+
+
 # ---------------------------------------------------------------------------------
 # CPU probe: what two processes can gain on this machine
 
@@ -351,13 +429,14 @@ def main() -> int:
     out: dict = {}
     errors: dict = {}
     busy0 = busy_cpus()
-    # The pool sections run first, while this process has not run a simulation: the
-    # workers are forked from it, and a parent that already holds compiled (numba)
-    # kernels would spare them the start-up a real `pfscreen screen` pays.
+    # The pool sections run first, while this process has not run a simulation, so the
+    # first pool pays the kernel loading a real `pfscreen screen` pays.
     sections = [
         ("pool + cpu probe", lambda: bench_pool(prep, a.copies, 0.5 if a.quick else 1.0),
          ("screen_per_s_j1", "screen_per_s_j2", "pool_speedup", "cpu_probe_speedup")),
         ("cct", lambda: bench_cct(cct_rep), ("cct_s",)),
+        ("optimize", lambda: bench_optimize(cct_rep), ("optimize_s", "optimize_simulations")),
+        ("sweep", lambda: bench_sweep(1 if a.quick else 3), ("sweep_s", "sweep_simulations_per_s")),
         ("simulate", lambda: bench_simulate(rep), ("simulate_ms", "steps", "us_per_step")),
     ]
     parts: dict = {}
@@ -371,7 +450,7 @@ def main() -> int:
             print(f"bench: {name} failed: {errors[name]}", file=sys.stderr)
             traceback.print_exc(file=sys.stderr)
             parts[name] = dict.fromkeys(keys)
-    for name in ("simulate", "pool + cpu probe", "cct"):     # report order
+    for name in ("simulate", "pool + cpu probe", "cct", "optimize", "sweep"):     # report order
         out.update(parts[name])
     ps, cs = out.get("pool_speedup"), out.get("cpu_probe_speedup")
     out["pool_efficiency"] = ps / cs if ps and cs else None
