@@ -731,5 +731,33 @@ def _print_sweep(s):
               + (f"; stopped: {s['stopped']}" if s["stopped"] else ""))
 
 
+@main.command()
+@click.argument("result", metavar="RESULT.h5", type=click.Path(dir_okay=False))
+@click.option("-o", "--output-dir", "outdir", type=click.Path(file_okay=False),
+              help="Directory for the PNG files (default: the result file's directory).")
+@click.option("--bus", type=int, default=1, show_default=True, help="Bus whose voltage is drawn with trajectories.")
+@click.option("--prefix", default="", help="Prepended to every file name (e.g. fig4_).")
+@click.option("--dpi", type=int, default=120, show_default=True, help="Resolution of the PNG files.")
+@click.option("--json", "as_json", is_flag=True, help="Print the list of files written as JSON.")
+@guarded
+def plot(result, outdir, bus, prefix, dpi, as_json):
+    """Draw the figures that fit RESULT.h5 (any pfscreen result file) as PNG files.
+
+    simulate/screen trajectories: speeds and a bus voltage (Figs. 4-5); screen scans:
+    penalty against fault duration (Fig. 3); fig6: the same per gain set (Fig. 6); sweep:
+    penalties against load scale (Fig. 7) and gains against load scale (Fig. 8b);
+    optimize: P_sys and gains per evaluation. Needs matplotlib: pip install 'pfscreen[plot]'.
+    """
+    from .plotting import plot_file
+    if dpi < 10:
+        raise InputError(f"must be at least 10, got {dpi}", None, "--dpi")
+    files = plot_file(result, outdir, bus=bus, prefix=prefix, dpi=dpi)
+    if as_json:
+        emit_json({"result": str(result), "files": [str(f) for f in files]})
+    else:
+        for f in files:
+            click.echo(str(f))
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

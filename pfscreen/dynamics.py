@@ -109,6 +109,14 @@ class DynamicSystem:
         self.vf_const = vf0.copy()    # field voltage of machines without exciter
         self.pm_const = pm0.copy()    # mechanical power of machines without governor
         self.gov.pm0 = pm0[self.v_gen].copy()
+        # a dispatch outside the governor's output limits is no equilibrium: pm would be
+        # clipped at t = 0 and the machine would drift without any fault
+        for k, i in enumerate(self.v_gen):
+            tol = 1e-9 * max(1.0, abs(pm0[i]))      # a dispatch exactly at the limit is fine
+            if not self.gov.pmin[k] - tol <= pm0[i] <= self.gov.pmax[k] + tol:
+                raise InputError(f"{gens[i].name}'s dispatch {pm0[i]:.4g} pu lies outside its governor limits "
+                                 f"[{self.gov.pmin[k]:g}, {self.gov.pmax[k]:g}] pu at this operating point "
+                                 f"(scale {case.scale:g})", case.file, f"generators[{int(i)}].governor.pmax")
         z0 = np.zeros(self.N)
         z0[self.ix["delta"]] = delta
         z0[self.ix["omega"]] = 1.0

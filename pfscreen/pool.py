@@ -23,7 +23,7 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import PowerFlowError
+from .errors import InputError, PowerFlowError
 
 _W: dict = {}
 
@@ -49,7 +49,7 @@ def _simulator(scale: float):
         case = _W["case"] if scale == _W["case"].scale else _W["case"].scaled(scale)
         try:
             sims[scale] = Simulator(case, _W["options"], _W["metric"])
-        except PowerFlowError as exc:
+        except (PowerFlowError, InputError) as exc:
             sims[scale] = exc
     sim = sims[scale]
     if isinstance(sim, Exception):
@@ -79,6 +79,8 @@ def _run_task(task: tuple) -> dict:
         raise ValueError(f"unknown task kind {kind!r}")
     except PowerFlowError as exc:
         return {"status": "failed", "message": f"no power-flow solution: {exc}"}
+    except InputError as exc:
+        return {"status": "failed", "message": f"no valid operating point: {exc}"}
     except Exception as exc:  # noqa: BLE001 - recorded, the run goes on
         return {"status": "failed", "message": f"{type(exc).__name__}: {exc}"}
 

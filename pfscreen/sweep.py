@@ -7,7 +7,8 @@ cutting plane, as ``optimize``), giving the next gain set λ¹, λ², ...; the s
 continues with it. At every scale the penalties under λ⁰ and under every gain set found
 so far are recorded (the curves of Fig. 7b-d).
 
-A scale with no power-flow solution ends the sweep; it is recorded as such.
+A scale with no power-flow solution, or whose dispatch lies outside a governor's
+output limits (no equilibrium), ends the sweep; it is recorded as such.
 """
 
 from __future__ import annotations
@@ -21,10 +22,10 @@ import numpy as np
 
 from .case import Case
 from .contingencies import ContingencySet
-from .errors import PowerFlowError
+from .dynamics import DynamicSystem
+from .errors import InputError, PowerFlowError
 from .optimization import OptimizeOptions, Optimizer, penalty_of
 from .pool import Pool
-from .powerflow import solve_power_flow
 
 
 @dataclass
@@ -119,12 +120,13 @@ def sweep(case: Case, cset: ContingencySet, scales, *, gains=None, jobs: int | N
             cs = case.scaled(s)
             active = records[-1].active_set if records else 0
             try:
-                solve_power_flow(cs)
-            except PowerFlowError as exc:
+                DynamicSystem(cs)            # power flow and a valid initial point
+            except (PowerFlowError, InputError) as exc:
+                what = "no power-flow solution" if isinstance(exc, PowerFlowError) else "no valid operating point"
                 rec = ScaleRecord(s, active, [], [], converged=False, p_sys=math.nan, p_sys_fixed=math.nan,
-                                  message=f"no power-flow solution: {exc}")
+                                  message=f"{what}: {exc}")
                 records.append(rec)
-                stopped = f"no power-flow solution at scale {s:g}"
+                stopped = f"{what} at scale {s:g}"
                 if on_scale:
                     on_scale(rec, _sets(sets, found_at, names))
                 break
