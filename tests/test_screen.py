@@ -179,3 +179,22 @@ def test_calibrate_writes_accepted_fault_file(tmp_path):
         assert row["penalty"] < row["threshold"]
     assert "calibrated by" in wf.read_text()
     assert cli("screen", "smoke", wf, "-j", 1).exit_code in (0, 3)
+
+
+def test_screen_cct_matches_equal_area_on_smib(tmp_path):
+    """`screen --cct` on the single machine: within 1 % of the equal-area CCT."""
+    from tests.test_smib import analytic
+    p = faults(tmp_path, "contingencies:\n  - {bus: 2, duration: 0.1, threshold: 0.05}\n")
+    r = cli("screen", "smib", p, "--cct", "--cct-tol", "1e-4", "--json", "-j", 1)
+    assert r.exit_code in (0, 3), r.output
+    cct = json.loads(r.output)["contingencies"][0]["cct"]
+    assert cct == pytest.approx(analytic()[2], rel=0.01)
+
+
+def test_ieee11_bus4_cct_reported():
+    """The CCT of a bus-4 fault on ieee11 (the paper's grid: about 0.31 s; ours 0.391 s,
+    see docs/reproduction.md for why they differ)."""
+    res = screen(load_case("ieee11"), load_contingencies("ieee11-faults"), jobs=2, cct=True)
+    c4 = next(c for c in res.contingencies if c.bus == 4)
+    assert 0.3 < c4.cct < 0.5
+    assert all(c.cct > c.duration for c in res.contingencies if c.bus in (4, 5, 6))
