@@ -224,10 +224,13 @@ class DynamicSystem:
 # compiled kernels: the system assembled from the device models' own kernels
 
 @njit(cache=True)
-def _flows(vr, vi, ka, kc):
-    """Monitored-branch (voltage at the measuring end, current into the branch) from V_G."""
+def _governor_input(omega, vr, vi, ka, kc, P0, gp, LamT, v_gen):
+    """Monitored-branch voltage at the measuring end and current into the branch (from
+    V_G), and the governor inputs u of Eq. 4."""
     V = vr + 1j * vi
-    return ka @ V, kc @ V
+    va, ic = ka @ V, kc @ V
+    u = governor.gov_input(gp, LamT, omega[v_gen], (va * np.conj(ic)).real - P0)
+    return va, ic, u
 
 
 @njit(cache=True)
@@ -250,9 +253,7 @@ def residual_kernel(z, F, S, update_lock):
     pm = pm_const.copy()
     if nv > 0:
         o = 4 * ng + 4 * ne
-        va, ic = _flows(vr, vi, ka, kc)
-        dP = (va * np.conj(ic)).real - P0
-        u = governor.gov_input(gp, LamT, omega[v_gen], dP)
+        _, _, u = _governor_input(omega, vr, vi, ka, kc, P0, gp, LamT, v_gen)
         pmg, _ = governor.gov_output(gp, z[o:o + nv], u)
         pm[v_gen] = pmg
         F[o:o + nv] = governor.gov_rhs(gp, z[o:o + nv], u)
@@ -308,9 +309,7 @@ def jacobian_kernel(z, J, S):
             J[2 * ng + g, rv] += 1.0 / Td01[g]
     if nv > 0:
         o = 4 * ng + 4 * ne
-        va, ic = _flows(vr, vi, ka, kc)
-        dP = (va * np.conj(ic)).real - P0
-        u = governor.gov_input(gp, LamT, omega[v_gen], dP)
+        va, ic, u = _governor_input(omega, vr, vi, ka, kc, P0, gp, LamT, v_gen)
         _, free = governor.gov_output(gp, z[o:o + nv], u)
         nm = ka.shape[0]
         dP_dvr = np.empty((nm, ng))

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -175,16 +176,23 @@ class Optimizer:
 
         it0 = self.iterations
         try:
-            minimize(lambda x: evaluate(x)[0], np.clip(lam0, lo, hi), jac=lambda x: evaluate(x)[1],
-                     method="trust-constr", hess=BFGS(), bounds=Bounds(lo * np.ones(n), hi * np.ones(n)),
-                     options={"maxiter": self.o.max_iterations, "initial_tr_radius": 0.5,
-                              "gtol": 1e-10, "xtol": 1e-8, "verbose": 0})
+            with warnings.catch_warnings():
+                # BFGS notes a zero gradient change (flat region) on stderr; harmless here
+                warnings.filterwarnings("ignore", message="delta_grad == 0.0")
+                self._minimize(evaluate, lam0, lo, hi, n)
             reason = "iteration limit" if self.iterations - it0 >= self.o.max_iterations else "no progress"
             return best["lam"], False, reason
         except _Feasible:
             return best["lam"], True, "P_sys = 0"
         except _Budget:
             return best["lam"], False, "simulation budget"
+
+    def _minimize(self, evaluate, lam0, lo, hi, n):
+        """scipy's trust-constr: with bounds it runs its interior-point (barrier) algorithm."""
+        minimize(lambda x: evaluate(x)[0], np.clip(lam0, lo, hi), jac=lambda x: evaluate(x)[1],
+                 method="trust-constr", hess=BFGS(), bounds=Bounds(lo * np.ones(n), hi * np.ones(n)),
+                 options={"maxiter": self.o.max_iterations, "initial_tr_radius": 0.5,
+                          "gtol": 1e-10, "xtol": 1e-8, "verbose": 0})
 
     # --- continuation + cutting plane --------------------------------------------
     def run(self, lam0) -> OptimizeResult:
