@@ -156,9 +156,11 @@ def _load_kernels(case) -> None:
     global _KERNELS_LOADED
     if _KERNELS_LOADED:
         return
-    from .simulation import Simulator
+    from .simulation import Fault, Simulator
     try:
-        Simulator(case).run(None, t_end=0.02, keep=False)
+        # a short fault touches every kernel entry a task uses (events, outputs)
+        t_on = case.fault_time
+        Simulator(case).run(Fault(case.buses[0].id, 0.01), t_end=t_on + 0.03, keep=True)
     except Exception:  # noqa: BLE001 - only a warm-up; the workers report real errors
         pass
     _KERNELS_LOADED = True
