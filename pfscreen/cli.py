@@ -353,7 +353,6 @@ def _screen_saved(rf, key, result, cset, save_trajectories, prog):
             g = rf.h5.require_group("trajectories")
             if c.name in g:
                 del g[c.name]
-            from .simulation import Simulator  # noqa: F401 - system metadata below
             write_trajectory(g.create_group(c.name), traj, _system_meta(rf, traj), compression="gzip")
     save_work(rf, key, result)
 
@@ -458,7 +457,7 @@ def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, m
              output, gains_out, overwrite, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json):
     """Optimize the power-flow feedback gains until P_sys = 0 (exit 3 if not reached)."""
     from .contingencies import load_contingencies
-    from .gains import load_gains, write_gains
+    from .gains import write_gains
     from .integrator import Options
     from .optimization import DEFAULT_BOUND, OptimizeOptions
     from .optimization import optimize as run_opt

@@ -24,9 +24,6 @@ from numba import njit
 
 from .models import DC1Exciters, Machines, TG2Governors
 from .models import exciter, governor, machine
-from .models import exciter as exc_mod
-from .models import governor as gov_mod
-from .models import machine as mach_mod
 from .network import Network, Reduced, kron
 from .powerflow import PowerFlowResult, solve_power_flow
 
@@ -67,16 +64,18 @@ class DynamicSystem:
         self.gain_names = [f"{gens[i].name}/{m.branch}" for i in self.v_gen
                            for m in gens[i].governor.monitored]
 
-        # ---- state layout -----------------------------------------------------------
+        # ---- state layout (the compiled kernels rely on it): machine states kind by
+        # kind over all generators, then exciter states over exciters, then governors,
+        # then Re and Im of the generator-bus voltages -------------------------------
         ne, nv = self.exc.n, self.gov.n
         names, off = [], {}
-        for s in mach_mod.STATES:
+        for s in machine.STATES:
             off[s] = len(names)
             names += [f"{s}[{n}]" for n in self.gen_names]
-        for s in exc_mod.STATES:
+        for s in exciter.STATES:
             off[s] = len(names)
             names += [f"{s}[{self.gen_names[i]}]" for i in self.e_gen]
-        for s in gov_mod.STATES:
+        for s in governor.STATES:
             off[s] = len(names)
             names += [f"{s}[{self.gen_names[i]}]" for i in self.v_gen]
         self.nx = nx = len(names)
@@ -85,15 +84,12 @@ class DynamicSystem:
         self.N = nx + 2 * ng
         self.off = off
         ar = np.arange
-        self.ix = {s: off[s] + ar(ng) for s in mach_mod.STATES}
-        self.ix.update({s: off[s] + ar(ne) for s in exc_mod.STATES})
+        self.ix = {s: off[s] + ar(ng) for s in machine.STATES}
+        self.ix.update({s: off[s] + ar(ne) for s in exciter.STATES})
         self.ix["x"] = off["x"] + ar(nv)
         self.ix["vR"], self.ix["vI"] = nx + ar(ng), nx + ng + ar(ng)
-        # local columns of each machine: LOCAL = (delta, eq1, ed1, vr, vi)
         self.sl = {k: slice(int(v[0]), int(v[-1]) + 1) if len(v) else slice(0, 0)
                    for k, v in self.ix.items()}
-        self.mcols = np.stack([self.ix["delta"], self.ix["eq1"], self.ix["ed1"],
-                               self.ix["vR"], self.ix["vI"]])
 
         # ---- constant-admittance loads at the pre-fault voltage, topologies -------
         V0 = self.pf.V
@@ -131,7 +127,7 @@ class DynamicSystem:
                                  f"outside [vrmin, vrmax] = [{self.exc.vrmin[bad[0]]:g}, {self.exc.vrmax[bad[0]]:g}]",
                                  case.file, f"generators[{k}].exciter")
             vm, vr, rf, vf = self.exc.initialize(np.abs(Vg[self.e_gen]), vf0[self.e_gen])
-            for s, v in zip(exc_mod.STATES, (vm, vr, rf, vf)):
+            for s, v in zip(exciter.STATES, (vm, vr, rf, vf)):
                 z0[self.ix[s]] = v
         z0[self.ix["vR"]] = Vg.real
         z0[self.ix["vI"]] = Vg.imag

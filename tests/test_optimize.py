@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 
 import h5py
-import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -14,7 +13,6 @@ from pfscreen.cli import main
 from pfscreen.contingencies import Contingency, ContingencySet, load_contingencies
 from pfscreen.gains import load_gains
 from pfscreen.optimization import OptimizeOptions, optimize
-from pfscreen.pool import Pool
 
 
 def cli(*args):

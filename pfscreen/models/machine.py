@@ -99,7 +99,6 @@ class Machines:
         self.Td01, self.Tq01 = p("Td01"), p("Tq01")
         self.kd = self.xd - self.xd1       # multiplies i_d in de'q/dt
         self.kq = self.xq - self.xq1       # multiplies i_q in de'd/dt
-        self.classical = np.array([m.model == "classical" for m in machines])
         self.params = np.array([self.M, self.D, self.ra, self.xd1, self.xq1, self.kd, self.kq,
                                 self.Td01, self.Tq01]).reshape(9, self.n)
 
