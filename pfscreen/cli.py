@@ -173,7 +173,7 @@ def simulate(case_name, fault_spec, fault_x, t_end, output, overwrite, gains_fil
             from .storage import write_trajectory
             name = f"fault_bus{fault.bus}_{fault.duration:g}s" if fault else "undisturbed"
             g = out.h5.create_group("runs").create_group(name)
-            write_trajectory(g, res, sim.system)
+            write_trajectory(g, res)
             out.finish()
     finally:
         if out is not None:
@@ -353,23 +353,8 @@ def _screen_saved(rf, key, result, cset, save_trajectories, prog):
             g = rf.h5.require_group("trajectories")
             if c.name in g:
                 del g[c.name]
-            write_trajectory(g.create_group(c.name), traj, _system_meta(rf, traj), compression="gzip")
+            write_trajectory(g.create_group(c.name), traj, compression="gzip")
     save_work(rf, key, result)
-
-
-class _Meta:
-    """Names for write_trajectory when only a result (not its Simulator) is at hand."""
-
-    def __init__(self, case):
-        from .network import Network
-        self.gen_names = [g.name for g in case.generators]
-        self.net = Network.from_case(case)
-
-
-def _system_meta(rf, traj):
-    if not hasattr(rf, "_meta"):
-        rf._meta = _Meta(rf.case)
-    return rf._meta
 
 
 def _write_screen(rf, res):

@@ -63,6 +63,7 @@ class SimulationResult:
     max_angle_spread_deg: float
     stats: dict = field(default_factory=dict)
     wall_s: float = 0.0
+    names: dict = field(default_factory=dict)   # generators, buses, branches, branch_from, branch_to
 
     @property
     def stable(self) -> bool:
@@ -101,6 +102,10 @@ class Simulator:
         self.metric_options = metric or case.metric
         self.bus_index = case.bus_index()
         self.gain_names = self.system.gain_names
+        net = self.system.net
+        self._names = {"generators": list(self.system.gen_names), "buses": [int(b) for b in net.bus_ids],
+                       "branches": list(net.branch_names), "branch_from": net.bus_ids[net.f].tolist(),
+                       "branch_to": net.bus_ids[net.t].tolist()}
         self._gains = self.system.gov.lam.copy()
 
     @property
@@ -174,6 +179,7 @@ class Simulator:
         res = SimulationResult(tr.status, tr.message, fault, t_clear, tr.t, delta, omega, vmag, theta,
                                p_branch, pm, efd, mv, spread, tr.stats)
         res.wall_s = time.perf_counter() - wall
+        res.names = self._names
         return res
 
 

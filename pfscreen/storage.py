@@ -136,13 +136,14 @@ def _json_default(o):
     return str(o)
 
 
-def write_trajectory(group: h5py.Group, res, system, compression: str | None = None) -> None:
-    """Datasets of one simulation run: t, delta, omega, v, theta, p_branch, pm, efd,
-    with names and units as attributes."""
+def write_trajectory(group: h5py.Group, res, compression: str | None = None) -> None:
+    """Datasets of one simulation run (a SimulationResult): t, delta, omega, v, theta,
+    p_branch, pm, efd, with names and units as attributes."""
     kw = {"compression": compression} if compression else {}
-    gen = np.array(system.gen_names, dtype=h5py.string_dtype())
-    bus = np.array([str(b) for b in system.net.bus_ids], dtype=h5py.string_dtype())
-    br = np.array(system.net.branch_names, dtype=h5py.string_dtype())
+    nm = res.names
+    gen = np.array(nm["generators"], dtype=h5py.string_dtype())
+    bus = np.array([str(b) for b in nm["buses"]], dtype=h5py.string_dtype())
+    br = np.array(nm["branches"], dtype=h5py.string_dtype())
     spec = [("t", res.t, "s", None), ("delta", res.delta, "rad", "generators"),
             ("omega", res.omega, "pu (synchronous speed)", "generators"),
             ("v", res.v, "pu", "buses"), ("theta", res.theta, "rad", "buses"),
@@ -157,8 +158,8 @@ def write_trajectory(group: h5py.Group, res, system, compression: str | None = N
     group.attrs["generators"] = gen
     group.attrs["buses"] = bus
     group.attrs["branches"] = br
-    group.attrs["branch_from"] = system.net.bus_ids[system.net.f]
-    group.attrs["branch_to"] = system.net.bus_ids[system.net.t]
+    group.attrs["branch_from"] = np.array(nm["branch_from"])
+    group.attrs["branch_to"] = np.array(nm["branch_to"])
     group.attrs["status"] = res.status
     group.attrs["message"] = res.message
     group.attrs["t_clear"] = res.t_clear

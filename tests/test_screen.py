@@ -197,3 +197,16 @@ def test_ieee11_bus4_cct_reported():
     c4 = next(c for c in res.contingencies if c.bus == 4)
     assert 0.3 < c4.cct < 0.5
     assert all(c.cct > c.duration for c in res.contingencies if c.bus in (4, 5, 6))
+
+
+@pytest.mark.parametrize("mode, expected", [("violations", ["bus7"]), ("all", [f"bus{b}" for b in range(4, 10)])])
+def test_save_trajectories(tmp_path, mode, expected):
+    out = tmp_path / "t.h5"
+    r = cli("screen", "ieee11", "ieee11-faults", "--save-trajectories", mode, "-o", out, "-j", 2)
+    assert r.exit_code == 3, r.output
+    with h5py.File(out) as f:
+        assert sorted(f["trajectories"]) == expected
+        g = f["trajectories/bus7"]
+        assert g["v"].compression == "gzip" and g["v"].shape[1] == 11 and g["omega"].shape[1] == 4
+        assert list(g.attrs["generators"]) == ["G1", "G2", "G3", "G4"]
+        assert g.attrs["status"] == "ok" and g.attrs["penalty"] > 0.0351
