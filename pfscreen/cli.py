@@ -255,7 +255,8 @@ def open_output(output, kind, overwrite, resume, options, case, extra=None):
 @click.option("-j", "--jobs", type=int, default=None, help="Worker processes (default min(2, CPUs)).")
 @click.option("--cct", "do_cct", is_flag=True, help="Find each contingency's critical clearing time by bisection.")
 @click.option("--cct-tol", type=float, default=1e-3, show_default=True, help="CCT tolerance, s.")
-@click.option("--scan", metavar="START:STOP:STEP", help="Penalty against fault duration for each contingency.")
+@click.option("--scan", metavar="START:STOP:STEP",
+              help="Penalty against fault duration for each contingency (with its CCT).")
 @click.option("--calibrate-thresholds", is_flag=True,
               help="Set each P̄ to the penalty at --calibrate-fraction × its CCT; write them to --write-faults.")
 @click.option("--calibrate-fraction", type=float, default=0.9, show_default=True)
@@ -289,6 +290,7 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
     cset = load_contingencies(faults_name)
     cset.check_against(case)
     scan_d = parse_scan(scan) if scan else None
+    do_cct = do_cct or scan_d is not None      # a scan marks each contingency's CCT
     mopts = metric_options(case, alpha, T, tau, m_bar)
     opts = Options(h=step)
     gains = list(case.gains().values())

@@ -153,7 +153,7 @@ def test_kill_and_resume(tmp_path):
     with h5py.File(out, "r") as f:
         assert f.attrs["status"] == "incomplete"
         n_done = len(f["work"].attrs)
-    total = 6 * (1 + 11)
+    total = 6 * (1 + 1 + 11)     # base, CCT (a scan marks it), 11 scan points
     assert 10 <= n_done < total
     r = cli("screen", *args, "-o", out, "--resume")
     assert r.exit_code == 3, r.output
