@@ -10,10 +10,27 @@ __version__ = "0.1.0"
 
 import os as _os
 
-# numba caches the compiled kernels beside the sources; where the installed package is
-# read-only, use a per-user cache instead of compiling (~20 s) in every process.
-if "NUMBA_CACHE_DIR" not in _os.environ and not _os.access(_os.path.dirname(__file__), _os.W_OK):
-    _os.environ["NUMBA_CACHE_DIR"] = _os.path.join(_os.path.expanduser("~"), ".cache", "pfscreen", "numba")
+
+def _numba_cache_dir() -> str:
+    """A cache directory for the compiled kernels, keyed by a hash of the package
+    sources: numba checks only a function's own file, so a kernel calling into an edited
+    module could otherwise run stale code. Beside the package where it is writable,
+    else per user (compiling takes ~20 s, so every process must find the cache)."""
+    import hashlib
+    here = _os.path.dirname(_os.path.abspath(__file__))
+    h = hashlib.sha1(__version__.encode())
+    for sub in ("", "models"):
+        d = _os.path.join(here, sub)
+        for name in sorted(n for n in _os.listdir(d) if n.endswith(".py")):
+            with open(_os.path.join(d, name), "rb") as f:
+                h.update(name.encode() + f.read())
+    base = _os.path.join(here, "__pycache__") if _os.access(here, _os.W_OK) else \
+        _os.path.join(_os.path.expanduser("~"), ".cache", "pfscreen")
+    return _os.path.join(base, f"numba-{h.hexdigest()[:16]}")
+
+
+if "NUMBA_CACHE_DIR" not in _os.environ:
+    _os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
 
 from .case import Case, load_case  # noqa: E402
 from .errors import InputError, PowerFlowError  # noqa: E402

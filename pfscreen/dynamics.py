@@ -335,6 +335,16 @@ def jacobian_kernel(z, J, S):
 
 
 @njit(cache=True)
+def limit_crossing_kernel(z_old, z_new, S):
+    """Fraction of the step z_old -> z_new at which a discrete limit is first reached
+    (1.0: none), so the integrator can end the step there (event location)."""
+    lay, ep, efree = S[0], S[2], S[3]
+    ng, ne = lay[0], lay[1]
+    o = 4 * ng
+    return exciter.crossing_fraction(ep, efree, z_old[o:o + 4 * ne], z_new[o:o + 4 * ne])
+
+
+@njit(cache=True)
 def end_step_kernel(z, S):
     """Apply the discrete limits after an accepted step (the exciter amplifier clip)."""
     lay, ep = S[0], S[2]

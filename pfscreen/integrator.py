@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from .dynamics import end_step_kernel, jacobian_kernel, residual_kernel
+from .dynamics import end_step_kernel, jacobian_kernel, limit_crossing_kernel, residual_kernel
 
 
 @dataclass
@@ -144,6 +144,7 @@ def _advance(z, t, t_stop, S, h_nom, h_min, tol, max_iter, max_spread, rec_t, re
             h_try, target = t_stop - t, t_stop
         fn = F[:nx].copy()
         zn = z.copy()
+        located = False
         while True:
             if have_prev:
                 zk = zn + (zn - zprev) * (h_try / hprev)
@@ -190,6 +191,13 @@ def _advance(z, t, t_stop, S, h_nom, h_min, tol, max_iter, max_spread, rec_t, re
                 prev = err
                 it += 1
             if ok:
+                # a limit reached inside the step: redo the step to end where it is reached
+                theta = 1.0 if located else limit_crossing_kernel(zn, zk, S)
+                if theta < 1.0 - 1e-9 and theta * h_try > h_min:
+                    h_try *= theta
+                    target = -1.0
+                    located = True
+                    continue
                 break
             have_lu = False
             if not fresh:
@@ -207,8 +215,7 @@ def _advance(z, t, t_stop, S, h_nom, h_min, tol, max_iter, max_spread, rec_t, re
         if target >= 0.0 and abs(t - target) < 1e-9 * h_nom:
             t = target
         stats[0] += 1
-        if h_try < h:
-            h = min(h_nom, 2.0 * h_try)
+        h = min(h_nom, 2.0 * h_try)       # grow back after a shortened step
         # history term of the next step (also re-decides limiter locks)
         residual_kernel(z, F, S, True)
         rec_t[nrec] = t

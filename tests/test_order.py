@@ -5,12 +5,12 @@ the coarse run's time points; for a second-order method the ratio of the differe
 (h vs h/2) / (h/2 vs h/4) is 4. Asserted in [3, 5].
 
 The premise is a smooth trajectory between events that land on every grid: fault
-durations are multiples of h/4, and no discrete element switches at an off-grid time.
-The discrete elements are the exciter amplifier limit (vr in [-5, 5]) and the governor
-output limit (pm in [pmin, pmax]); the tests check neither engages. Where one does
-(ieee9, bus 7, 0.10 s: vr of gen 2 reaches vrmax = 5) the measured ratio drops to 3.02,
-since the limiter switches at the start of a step, not at the crossing instant; with
-vrmax raised to 50 the same run gives 3.999.
+durations are multiples of h/4. ``test_second_order`` checks that no discrete element
+engages (the exciter amplifier limit vr in [-5, 5], the governor output limit).
+``test_second_order_through_limiter`` runs a case where one does (ieee9, bus 7, 0.10 s:
+vr of gen 2 reaches vrmax = 5 and is held, then released): the integrator locates the
+instants where the limit is reached and released and ends a step there, so the order
+stays two (before it did, the ratio was 3.02).
 """
 
 from __future__ import annotations
@@ -70,10 +70,41 @@ def test_second_order(name, fault):
             for k in (1, 2, 4)]
     assert all(r.status == "ok" for r in runs)
     _limits_not_engaged(case, fault, runs[0])
-    tc = runs[0].t[_post_event_rows(runs[0].t)]
-    t_clear = case.fault_time + fault.duration
-    tc = tc[(np.abs(tc - case.fault_time) > 1e-6) & (np.abs(tc - t_clear) > 1e-6)]
-    y = [_sample(r, tc) for r in runs]
+    _check_order(name, case, fault, runs)
+
+
+def test_second_order_through_limiter():
+    case, fault = load_case("ieee9"), Fault(bus=7, duration=0.10)
+    runs = [Simulator(case, Options(h=H0 / k, tol=1e-11)).run(fault, t_end=T_END) for k in (1, 2, 4)]
+    assert all(r.status == "ok" for r in runs)
+    sim = Simulator(case, Options(h=H0, tol=1e-11))
+    b = case.bus_index()[fault.bus]
+    tr = integrate(sim.system, T_END, [Event(1.0, (b, case.fault_x)), Event(1.1, None)], sim.options)
+    held = np.isclose(tr.z[:, sim.system.ix["vr"]][:, 1], 5.0)
+    assert held.sum() >= 3, "premise: the amplifier limit is reached and held"
+    _check_order("ieee9", case, fault, runs, interpolate=True)
+
+
+def _check_order(name, case, fault, runs, interpolate=False):
+    """Ratio of successive differences at common times. With located limit events the
+    grids differ near them, so that case is compared on a fixed grid by interpolation."""
+    if interpolate:
+        tc = np.arange(1.2, T_END, 0.01)
+
+        def at(r, x):
+            keep = _post_event_rows(r.t) & (r.t > 1.15)
+            return np.array([np.interp(tc, r.t[keep], x[keep][:, k]) for k in range(x.shape[1])]).T
+        y = [{"angle": at(r, r.delta - r.delta[:, [0]]), "omega": at(r, r.omega), "v": at(r, r.v)}
+             for r in runs]
+    else:
+        tc = runs[0].t[_post_event_rows(runs[0].t)]
+        t_clear = case.fault_time + fault.duration
+        tc = tc[(np.abs(tc - case.fault_time) > 1e-6) & (np.abs(tc - t_clear) > 1e-6)]
+        y = [_sample(r, tc) for r in runs]
+    _assert_ratios(name, y)
+
+
+def _assert_ratios(name, y):
     ratios = {}
     for key in ("angle", "omega", "v"):
         e1 = np.max(np.abs(y[0][key] - y[1][key]))

@@ -6,8 +6,8 @@
 description: Faults at buses 4-9 cleared at 0.24 s (the paper, Sec. IV-B)
 contingencies:
 - {name: bus4, bus: 4, duration: 0.24, threshold: 0.0454899}
-- {name: bus5, bus: 5, duration: 0.24, threshold: 0.0484197}
-- {name: bus6, bus: 6, duration: 0.24, threshold: 0.0469369}
-- {name: bus7, bus: 7, duration: 0.24, threshold: 0.0351413}
-- {name: bus8, bus: 8, duration: 0.24, threshold: 0.031128}
-- {name: bus9, bus: 9, duration: 0.24, threshold: 0.0371001}
+- {name: bus5, bus: 5, duration: 0.24, threshold: 0.04842}
+- {name: bus6, bus: 6, duration: 0.24, threshold: 0.0469335}
+- {name: bus7, bus: 7, duration: 0.24, threshold: 0.0351383}
+- {name: bus8, bus: 8, duration: 0.24, threshold: 0.0310746}
+- {name: bus9, bus: 9, duration: 0.24, threshold: 0.0370987}

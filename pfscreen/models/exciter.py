@@ -63,6 +63,33 @@ def clip_limits(p, vr):
             vr[k] = p[VRMIN, k]
 
 
+@njit(cache=True)
+def _raw_dvr(p, k, vm, vr, rf, vf):
+    return (p[KA, k] * (p[VREF, k] - vm - rf - p[KF, k] / p[TF, k] * vf) - vr) / p[TA, k]
+
+
+@njit(cache=True)
+def crossing_fraction(p, free, x_old, x_new):
+    """Fraction of a step at which the limit state of an amplifier changes (linear
+    interpolation; 1.0 when none does), so the integrator can end the step there:
+    a free output reaching a limit, or a held one whose derivative turns inward.
+    x_old, x_new: the exciter states (vm, vr, rf, vf blocks) at both ends of the step."""
+    n = free.shape[0]
+    theta = 1.0
+    for k in range(n):
+        a0, a1 = x_old[n + k], x_new[n + k]
+        if free[k] == 1.0:
+            for lim in (p[VRMAX, k], p[VRMIN, k]):
+                if (a0 - lim) * (a1 - lim) < 0.0:
+                    theta = min(theta, (lim - a0) / (a1 - a0))
+        else:
+            r0 = _raw_dvr(p, k, x_old[k], a0, x_old[2 * n + k], x_old[3 * n + k])
+            r1 = _raw_dvr(p, k, x_new[k], a1, x_new[2 * n + k], x_new[3 * n + k])
+            if r0 * r1 < 0.0:
+                theta = min(theta, r0 / (r0 - r1))
+    return theta
+
+
 class DC1Exciters:
     def __init__(self, exciters):
         p = lambda k: np.array([getattr(e, k) for e in exciters], dtype=float)
