@@ -40,6 +40,10 @@ def _init_worker(case, options, metric, ignore_sigint=True):
         signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent handles Ctrl-C
     _W.clear()
     _W.update(case=case, options=options, metric=metric, sims={})
+    # a fork inherits the parent's warm-up Simulator for this very case: reuse it
+    pre = _PREBUILT.get(id(case))
+    if pre is not None and pre.case is case and pre.options == options and pre.metric_options == metric:
+        _W["sims"][case.scale] = pre
 
 
 def _simulator(scale: float):
@@ -148,22 +152,25 @@ def _task_cct(scale, bus, x, gains, start, tol, max_duration):
 # parent side
 
 _KERNELS_LOADED = False
+_PREBUILT: dict = {}     # id(case) -> Simulator built in the parent, inherited by forks
 
 
-def _load_kernels(case) -> None:
+def _load_kernels(case, options, metric) -> None:
     """Load the compiled kernels in the parent once, so forked workers inherit them
-    instead of each spending ~0.2 s loading them from numba's cache."""
+    instead of each spending ~0.2 s loading them from numba's cache; and build the
+    case's Simulator here, so the workers inherit that too."""
     global _KERNELS_LOADED
-    if _KERNELS_LOADED:
-        return
     from .simulation import Fault, Simulator
     try:
-        # a short fault touches every kernel entry a task uses (events, outputs)
-        t_on = case.fault_time
-        Simulator(case).run(Fault(case.buses[0].id, 0.01), t_end=t_on + 0.03, keep=True)
+        if id(case) not in _PREBUILT:
+            _PREBUILT.clear()
+            _PREBUILT[id(case)] = Simulator(case, options, metric)
+        if not _KERNELS_LOADED:
+            # a short fault touches every kernel entry a task uses (events, outputs)
+            Simulator(case).run(Fault(case.buses[0].id, 0.01), t_end=case.fault_time + 0.03, keep=True)
+            _KERNELS_LOADED = True
     except Exception:  # noqa: BLE001 - only a warm-up; the workers report real errors
-        pass
-    _KERNELS_LOADED = True
+        _PREBUILT.pop(id(case), None)
 
 
 def _context():
@@ -186,7 +193,7 @@ class Pool:
         self.busy_s = 0.0       # summed task time in the workers (utilization = busy / (wall · jobs))
 
     def _executor(self, workers: int) -> ProcessPoolExecutor:
-        _load_kernels(self.case)
+        _load_kernels(self.case, self.options, self.metric)
         return ProcessPoolExecutor(max_workers=workers, mp_context=_context(), initializer=_init_worker,
                                    initargs=(self.case, self.options, self.metric))
 

@@ -140,7 +140,7 @@ def test_kill_and_resume(tmp_path):
     n = 0
     deadline = time.time() + 120
     while time.time() < deadline:
-        time.sleep(0.2)
+        time.sleep(0.05)
         try:
             with h5py.File(out, "r") as f:
                 n = len(f["work"].attrs) if "work" in f else 0

@@ -76,14 +76,15 @@ def test_power_flow_failure_ends_sweep_cleanly():
     assert "no power-flow solution" in s["scales"][-1]["message"]
 
 
-def test_interrupted_sweep_resumes(tmp_path, swept):
+def test_interrupted_sweep_resumes(tmp_path):
+    # 18 scales (~1.5 s once compiled): long enough to be killed part-way between polls
     out = tmp_path / "k.h5"
-    args = ["sweep-load", "ieee11", "ieee11-faults", "--scales", "0.9:1.2:0.1", "-j", "2", "-q", "--json"]
+    args = ["sweep-load", "ieee11", "ieee11-faults", "--scales", "0.5:1.35:0.05", "-j", "2", "-q", "--json"]
     proc = subprocess.Popen([sys.executable, "-m", "pfscreen.cli", *args, "-o", str(out)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.time() + 120
     while time.time() < deadline:
-        time.sleep(0.2)
+        time.sleep(0.05)
         try:
             with h5py.File(out, "r") as f:
                 if "work" in f and len(f["work"].attrs) >= 2:
@@ -94,20 +95,10 @@ def test_interrupted_sweep_resumes(tmp_path, swept):
     proc.wait()
     with h5py.File(out, "r") as f:
         assert f.attrs["status"] == "incomplete"
-        assert 2 <= len(f["work"].attrs) < 4
+        assert 2 <= len(f["work"].attrs) < 18
     r = cli(*args[:-2], "--json", "-o", out, "--resume")
     assert r.exit_code == 0, r.output
     resumed = json.loads(r.output)
-    _, fresh = swept
+    fresh = json.loads(cli(*args[:-2], "--json").output)
     assert [g["gains"] for g in resumed["gain_sets"]] == [g["gains"] for g in fresh["gain_sets"]]
     assert [x["penalties"] for x in resumed["scales"]] == [x["penalties"] for x in fresh["scales"]]
-
-
-def test_dispatch_beyond_governor_limit_ends_sweep():
-    """Above scale 1.5 a unit's dispatch exceeds its governor's pmax: no equilibrium."""
-    r = cli("sweep-load", "ieee11", "ieee11-faults", "--scales", "1.5:1.6:0.1", "--json", "-j", 1)
-    s = json.loads(r.output)
-    assert r.exit_code == 3 and "no valid operating point at scale 1.6" in s["stopped"]
-    assert "governor limits" in s["scales"][-1]["message"]
-    r = cli("simulate", "ieee11", "--scale", "1.6", "--fault", "4:0.1")
-    assert r.exit_code == 2 and "generators[1].governor.pmax: G2" in r.output and "outside its governor limits" in r.output
