@@ -102,3 +102,13 @@ def test_interrupted_sweep_resumes(tmp_path):
     fresh = json.loads(cli(*args[:-2], "--json").output)
     assert [g["gains"] for g in resumed["gain_sets"]] == [g["gains"] for g in fresh["gain_sets"]]
     assert [x["penalties"] for x in resumed["scales"]] == [x["penalties"] for x in fresh["scales"]]
+
+
+def test_dispatch_beyond_governor_limit_ends_sweep():
+    """Above scale 1.5 a unit's dispatch exceeds its governor's pmax: no equilibrium."""
+    r = cli("sweep-load", "ieee11", "ieee11-faults", "--scales", "1.5:1.6:0.1", "--json", "-j", 1)
+    s = json.loads(r.output)
+    assert r.exit_code == 3 and "no valid operating point at scale 1.6" in s["stopped"]
+    assert "governor limits" in s["scales"][-1]["message"]
+    r = cli("simulate", "ieee11", "--scale", "1.6", "--fault", "4:0.1")
+    assert r.exit_code == 2 and "generators[1].governor.pmax: G2" in r.output and "outside its governor limits" in r.output
