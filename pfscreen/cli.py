@@ -465,6 +465,8 @@ def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, m
         raise InputError(f"no threshold for {', '.join(missing)} (calibrate them with screen "
                          "--calibrate-thresholds)", cset.file, "contingencies")
     lo, hi = parse_bounds(bounds) if bounds else (-DEFAULT_BOUND, DEFAULT_BOUND)
+    from .dynamics import DynamicSystem
+    DynamicSystem(case)     # the operating point must exist (power flow, governor limits)
     lam0 = np.array(list(case.gains().values()))
     if np.any(lam0 < lo) or np.any(lam0 > hi):
         raise InputError(f"the starting gains lie outside the bounds {lo:g}:{hi:g}", None, "--bounds")

@@ -101,6 +101,10 @@ def test_cli_outputs_warm_start_and_gains_reuse(tmp_path, f789):
 
 
 def test_bad_optimize_input(tmp_path, f789):
+    r = cli("optimize", "ieee11", f789, "--scale", "1.55")
+    assert r.exit_code == 2 and "outside its governor limits" in r.output
+    r = cli("optimize", "ieee11", f789, "--scale", "6")
+    assert r.exit_code == 2 and "no power-flow solution" in r.output
     r = cli("optimize", "ieee11", f789, "--bounds", "5:1")
     assert r.exit_code == 2 and "--bounds" in r.output
     r = cli("optimize", "smib", "smoke-faults")
