@@ -39,7 +39,7 @@ from scipy.optimize import BFGS, Bounds, minimize
 
 from .case import Case
 from .contingencies import ContingencySet
-from .pool import Pool
+from .pool import Pool, sim_task
 
 DEFAULT_BOUND = 5.0
 EPS = 0.05
@@ -104,8 +104,8 @@ class Optimizer:
 
     # --- simulation batches -------------------------------------------------------
     def _tasks(self, lam, idx, durations):
-        return [("sim", self.case.scale, self.cset.items[i].bus, float(durations[i]), self.cset.items[i].x,
-                 tuple(map(float, lam)), False) for i in idx]
+        c = self.cset.items
+        return [sim_task(self.case.scale, c[i].bus, durations[i], c[i].x, lam) for i in idx]
 
     def penalties(self, lam, idx, durations) -> tuple[np.ndarray, list[str]]:
         out = self.pool.map(self._tasks(lam, idx, durations))

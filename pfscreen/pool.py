@@ -61,6 +61,12 @@ def _simulator(scale: float):
     return sim
 
 
+def sim_task(scale: float, bus: int, duration: float, x, gains, keep: bool = False) -> tuple:
+    """The task of one fault simulation: load scale, fault bus, duration (s), fault
+    reactance (pu, None: the case's), gains λ, and whether to return the trajectory."""
+    return ("sim", float(scale), bus, float(duration), x, tuple(map(float, gains)), keep)
+
+
 def run_task(task: tuple) -> dict:
     """Execute one task in this process. Never raises: failures come back as results.
     ``task_s`` in the result is the time the task took here (for pool utilization)."""

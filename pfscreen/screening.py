@@ -31,6 +31,7 @@ from .case import Case
 from .contingencies import Contingency, ContingencySet
 from .errors import InputError
 from .pool import Pool
+from .pool import sim_task as pool_sim_task
 
 STATUSES = ("within_margin", "margin_violated", "unstable", "failed")
 
@@ -110,7 +111,7 @@ def fill(r: ContingencyResult, s: dict) -> None:
 
 
 def sim_task(scale: float, c: Contingency, gains, duration: float | None = None, keep=False) -> tuple:
-    return ("sim", scale, c.bus, c.duration if duration is None else duration, c.x, tuple(gains), keep)
+    return pool_sim_task(scale, c.bus, c.duration if duration is None else duration, c.x, gains, keep)
 
 
 def parse_scan(text: str) -> np.ndarray:

@@ -25,7 +25,7 @@ from .contingencies import ContingencySet
 from .dynamics import DynamicSystem
 from .errors import InputError, PowerFlowError
 from .optimization import OptimizeOptions, Optimizer, penalty_of
-from .pool import Pool
+from .pool import Pool, sim_task
 
 
 @dataclass
@@ -131,8 +131,7 @@ def sweep(case: Case, cset: ContingencySet, scales, *, gains=None, jobs: int | N
                     on_scale(rec, _sets(sets, found_at, names))
                 break
             # every gain set found so far at this scale (one batch), λ⁰ first
-            tasks = [("sim", s, c.bus, c.duration, c.x, tuple(map(float, lam)), False)
-                     for lam in sets for c in cset]
+            tasks = [sim_task(s, c.bus, c.duration, c.x, lam) for lam in sets for c in cset]
             out = pool.map(tasks)
             n0 = len(out)
             P = np.array([penalty_of(r, m_bar) for r in out]).reshape(len(sets), len(cset))
