@@ -33,6 +33,9 @@ from numba import njit
 from pfscreen.engine.kernels import build_and_factor, evaluate, newton_solve
 from pfscreen.models.base import JAC, UPDATE
 
+# flags and booleans passed between compiled functions as typed values, not literals: a
+# literal argument makes numba compile the callee once more per distinct value
+
 
 ZC_TOL = 1e-9      # switching functions within this of zero at both ends of a step: no crossing
 CHATTER_STEPS, CHATTER_COUNT, MUTE_STEPS = 5, 3, 50   # located 3 times within 5 steps: muted for 50
@@ -47,7 +50,15 @@ class Options:
     max_spread: float = np.pi  # loss-of-synchronism threshold on max δ - min δ within an island, rad
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
+def _copy(dst, src):
+    """dst[:] = src as a loop (array-to-array slice assignment compiles a shape check
+    with its formatted error message: seconds of first-use compilation)."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
+@njit(cache=True, error_model="numpy")
 def newton(zk, zn, fn, cc, F, R, zc, FAM, UN, NET, MON, LU, EL, tol, max_iter, have_lu, lu_cc, stats):
     """Newton iteration for one step (cc = h/2) or an algebraic jump (cc = 0) from the
     predictor zk (updated in place). ``have_lu``: the factorization in LU/EL may be
@@ -57,16 +68,17 @@ def newton(zk, zn, fn, cc, F, R, zc, FAM, UN, NET, MON, LU, EL, tol, max_iter, h
     N = zk.shape[0]
     nx = N - 2 * nb
     x_alg = UN[11]
+    f_none, f_jac = np.int64(0), np.int64(JAC)
     fresh = False
     if not have_lu:
         stats[2] += 1
-        evaluate(zk, F, JAC, FAM, UN, NET, MON, zc)
+        evaluate(zk, F, f_jac, FAM, UN, NET, MON, zc)
         lu_cc[0] = cc
         if not build_and_factor(cc, zk, UN, NET, LU, EL):
             return False, False
         have_lu, fresh = True, True
     else:
-        evaluate(zk, F, 0, FAM, UN, NET, MON, zc)
+        evaluate(zk, F, f_none, FAM, UN, NET, MON, zc)
     prev = np.inf
     it = 0
     while it < max_iter:
@@ -75,7 +87,8 @@ def newton(zk, zn, fn, cc, F, R, zc, FAM, UN, NET, MON, LU, EL, tol, max_iter, h
                 R[k] = F[k]
             else:
                 R[k] = zk[k] - zn[k] - cc * (F[k] + fn[k])
-        R[nx:] = F[nx:]
+        for k in range(nx, N):
+            R[k] = F[k]
         newton_solve(R, UN, LU, EL, nx)
         stats[1] += 1
         err = 0.0
@@ -99,14 +112,14 @@ def newton(zk, zn, fn, cc, F, R, zc, FAM, UN, NET, MON, LU, EL, tol, max_iter, h
         if cc == 0.0 or (not fresh and (err > 0.25 * prev or it >= 3)):
             # a stale matrix converges too slowly: refactorize at this iterate
             stats[2] += 1
-            evaluate(zk, F, JAC, FAM, UN, NET, MON, zc)
+            evaluate(zk, F, f_jac, FAM, UN, NET, MON, zc)
             lu_cc[0] = cc
             if not build_and_factor(cc, zk, UN, NET, LU, EL):
                 return False, False
             fresh, prev = True, np.inf
             it += 1
             continue
-        evaluate(zk, F, 0, FAM, UN, NET, MON, zc)
+        evaluate(zk, F, f_none, FAM, UN, NET, MON, zc)
         if fresh and it >= 3 and err > 0.5 * prev:
             return False, False      # no longer contracting
         prev = err
@@ -114,7 +127,7 @@ def newton(zk, zn, fn, cc, F, R, zc, FAM, UN, NET, MON, LU, EL, tol, max_iter, h
     return False, False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _spread_exceeded(z, ang_idx, island, n_island, max_spread):
     if n_island == 0:
         return False
@@ -134,7 +147,7 @@ def _spread_exceeded(z, ang_idx, island, n_island, max_spread):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _record(z, t, rec_t, rec_z, rec_idx, rec_s, sig_rows, sig, nrec):
     rec_t[nrec] = t
     for j in range(rec_idx.shape[0]):
@@ -145,7 +158,7 @@ def _record(z, t, rec_t, rec_z, rec_idx, rec_s, sig_rows, sig, nrec):
             rec_s[nrec, r * ng + u] = sig[sig_rows[r], u]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter, max_spread,
             rec_t, rec_z, rec_idx, rec_s, sig_rows, nrec, stats, ang_idx, island, n_island, zc_n, zc_hits):
     """Trapezoidal steps from t to t_stop, recording every accepted point. Returns
@@ -164,8 +177,10 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
     zc_streak = np.zeros(zc_n, np.int64)
     zc_mute = np.zeros(zc_n, np.int64)
     sig = UN[7]
-    evaluate(z, F, UPDATE, FAM, UN, NET, MON, zc0)
-    have_lu = False
+    f_upd = np.int64(UPDATE)
+    evaluate(z, F, f_upd, FAM, UN, NET, MON, zc0)
+    no_lu = np.zeros(1, np.bool_)[0]          # False, typed (see the note on literals above)
+    have_lu = no_lu
     lu_cc = np.zeros(1)
     n_prev, hprev, hprev2 = 0, 0.0, 0.0     # accepted points of this segment behind z
     h = h_nom
@@ -192,7 +207,7 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
             else:
                 zk = zn.copy()
             if not (0.7 * lu_cc[0] < 0.5 * h_try < 1.4 * lu_cc[0]):
-                have_lu = False        # a matrix made for a step this different would converge slowly
+                have_lu = no_lu        # a matrix made for a step this different would converge slowly
             stale = have_lu
             ok, have_lu = newton(zk, zn, fn, 0.5 * h_try, F, R, zc1, FAM, UN, NET, MON, LU, EL, tol, max_iter,
                                  have_lu, lu_cc, stats)
@@ -231,20 +246,20 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
                     continue
                 break
             if stale:
-                have_lu = False
+                have_lu = no_lu
                 continue       # retry once with a matrix made at the predictor
             stats[3] += 1
             h_try *= 0.5
             target = -1.0
-            have_lu = False
+            have_lu = no_lu
             if h_try < h_min:
-                z[:] = zn
+                _copy(z, zn)
                 return 2, t, nrec
-        zprev2[:] = zprev
-        zprev[:] = zn
+        _copy(zprev2, zprev)
+        _copy(zprev, zn)
         hprev2, hprev = hprev, h_try
         n_prev += 1
-        z[:] = zk
+        _copy(z, zk)
         t = t + h_try
         if target >= 0.0 and abs(t - target) < 1e-9 * h_nom:
             t = target
@@ -254,7 +269,7 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
         # straight back to h_nom doubled the field-voltage error on ieee14's bus fault)
         h = min(h_nom, 2.0 * h_try)
         # history term of the next step; re-decides the discrete modes (and clips)
-        evaluate(z, F, UPDATE, FAM, UN, NET, MON, zc0)
+        evaluate(z, F, f_upd, FAM, UN, NET, MON, zc0)
         _record(z, t, rec_t, rec_z, rec_idx, rec_s, sig_rows, sig, nrec)
         nrec += 1
         if _spread_exceeded(z, ang_idx, island, n_island, max_spread):
@@ -262,7 +277,7 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
     return 0, t, nrec
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n):
     """The algebraic jump after an event: modes re-decided, then g(x, y) = 0 (and the
     algebraic states) solved with the differential states held. True on success."""
@@ -272,17 +287,19 @@ def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n):
     F = np.empty(N)
     R = np.empty(N)
     zc = np.empty(zc_n)
-    evaluate(z, F, UPDATE, FAM, UN, NET, MON, zc)
+    f_upd = np.int64(UPDATE)
+    evaluate(z, F, f_upd, FAM, UN, NET, MON, zc)
     zn = z.copy()
     fn = np.zeros(nx)
-    ok, _ = newton(z, zn, fn, 0.0, F, R, zc, FAM, UN, NET, MON, LU, EL, tol, 4 * max_iter, False, np.zeros(1),
-                   stats)
+    no_lu = np.zeros(1, np.bool_)[0]
+    ok, _ = newton(z, zn, fn, 0.0 * tol, F, R, zc, FAM, UN, NET, MON, LU, EL, tol, 4 * max_iter, no_lu,
+                   np.zeros(1), stats)
     if ok:
-        evaluate(z, F, UPDATE, FAM, UN, NET, MON, zc)
+        evaluate(z, F, f_upd, FAM, UN, NET, MON, zc)
     return ok
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, T_island, T_nisl, t_end,
                  FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter, max_spread,
                  rec_t, rec_z, rec_idx, rec_s, sig_rows, rec_seg, nrec, stats, ang_idx, zc_n, zc_hits):
@@ -314,15 +331,16 @@ def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, 
             return 3, t, seg, nrec        # room for the post-event point first
         # the event: the topology after it, then the algebraic jump with the states held
         seg += 1
-        y_val[:] = T_y[seg]
-        dead[:] = T_dead[seg]
-        ld_ip[:] = T_loads[seg, 0]
-        ld_iq[:] = T_loads[seg, 1]
-        ld_sp[:] = T_loads[seg, 2]
-        ld_sq[:] = T_loads[seg, 3]
-        m_on[:] = T_mon[seg]
-        u_alive[:] = T_alive[seg]
-        sig0[:, :] = T_sig0[seg]
+        _copy(y_val, T_y[seg])
+        _copy(dead, T_dead[seg])
+        _copy(ld_ip, T_loads[seg, 0])
+        _copy(ld_iq, T_loads[seg, 1])
+        _copy(ld_sp, T_loads[seg, 2])
+        _copy(ld_sq, T_loads[seg, 3])
+        _copy(m_on, T_mon[seg])
+        _copy(u_alive, T_alive[seg])
+        for r in range(sig0.shape[0]):
+            _copy(sig0[r], T_sig0[seg, r])
         if not jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n):
             return 4, t, seg, nrec
         _record(z, t, rec_t, rec_z, rec_idx, rec_s, sig_rows, sig, nrec)

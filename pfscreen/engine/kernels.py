@@ -82,22 +82,22 @@ def _i8ptr(typingctx, addr):
 # Views into the flat family buffers are made with carray on their address: views without
 # a reference count, which cost a few ns instead of ~25 (the buffers outlive every call:
 # the System holds them).
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _v2(base, o, a, b):
     return carray(_f8ptr(base + 8 * o), (a, b))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _v3(base, o, a, b, c):
     return carray(_f8ptr(base + 8 * o), (a, b, c))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _vi(base, o, a):
     return carray(_i8ptr(base + 8 * o), (a,))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def evaluate(z, Fz, flags, FAM, UN, NET, MON, zc):
     """F(z) into Fz (and the switching functions into zc). flags: JAC also composes the
     per-unit local Jacobians; UPDATE re-decides discrete modes (step start)."""
@@ -110,7 +110,9 @@ def evaluate(z, Fz, flags, FAM, UN, NET, MON, zc):
     nx = z.shape[0] - 2 * nb
     ng = u_bus.shape[0]
     # ---- base signals -----------------------------------------------------------
-    sig[:, :] = sig0
+    for r in range(sig.shape[0]):
+        for u in range(ng):
+            sig[r, u] = sig0[r, u]
     if jac:
         gsig[:, :, :] = 0.0
     for u in range(ng):
@@ -291,7 +293,7 @@ def evaluate(z, Fz, flags, FAM, UN, NET, MON, zc):
         zc[o0 + q] = np.sqrt(z[nx + 2 * b] ** 2 + z[nx + 2 * b + 1] ** 2) - vlow[1]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _load_block(vr, vi, sp, sq, ip, iq, vlow, blk):
     """∂(current drawn by the bus's loads)/∂(vr, vi) as a 2×2 block, added to blk."""
     v2 = vr * vr + vi * vi
@@ -326,7 +328,7 @@ def _load_block(vr, vi, sp, sq, ip, iq, vlow, blk):
         blk[1, 1] += ip * wi_i - iq * wr_i
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _invert(A, n, Ainv, work, piv):
     """Explicit inverse of A[:n, :n] into Ainv by in-place Gauss-Jordan elimination with
     partial pivoting (n³ flops); False if singular. ``work`` is unused scratch."""
@@ -366,7 +368,7 @@ def _invert(A, n, Ainv, work, piv):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def build_and_factor(cc, z, UN, NET, LU, EL):
     """Newton matrix at the point whose local Jacobians ``evaluate(JAC)`` just left in
     ``jloc``/``gsig``, with c = cc (h/2 for a trapezoidal step, 0 for an algebraic jump):
@@ -450,7 +452,7 @@ def build_and_factor(cc, z, UN, NET, LU, EL):
     return factor(lu, dinv, order, diag, nb_ptr, nb_low, tr_ptr, tr)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def newton_solve(R, UN, LU, EL, nx):
     """Solve (Newton matrix) Δ = R in place for R = [R_x; R_y]."""
     (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg) = UN
@@ -474,7 +476,7 @@ def newton_solve(R, UN, LU, EL, nx):
             for c in range(ns):
                 acc += Cm[u, i, c] * w[c]
             R[nx + 2 * b + i] -= acc
-    ry = R[nx:].reshape(nb, 2)
+    ry = carray(_f8ptr(R.ctypes.data + 8 * nx), (nb, 2))
     solve(lu, dinv, order, nb_ptr, nb_bus, nb_low, nb_up, ry)
     for u in range(ng):
         ns, x0 = u_ns[u], u_xs[u]

@@ -113,7 +113,7 @@ def analyze(n: int, rows: np.ndarray, cols: np.ndarray) -> Symbolic:
                     np.asarray(tr, dtype=np.int64).reshape(-1, 3), len(m), m)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _inv2(a, out):
     det = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
     if det == 0.0 or not np.isfinite(det):
@@ -126,7 +126,7 @@ def _inv2(a, out):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def factor(lu, dinv, order, diag, nb_ptr, nb_low, tr_ptr, tr):
     """In-place block LU of ``lu`` (nslot, 2, 2) in the symbolic pattern: afterwards the
     lower slots hold L (unit block diagonal implied), the upper slots U, and ``dinv`` the
@@ -157,7 +157,7 @@ def factor(lu, dinv, order, diag, nb_ptr, nb_low, tr_ptr, tr):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve(lu, dinv, order, nb_ptr, nb_bus, nb_low, nb_up, b):
     """Solve in place for b (n, 2) with the factors from ``factor``."""
     n = order.shape[0]
