@@ -24,6 +24,7 @@ MAX_YAML_DEPTH = 64                  # nesting of mappings and lists in a YAML d
 MAX_INTEGER = 2**53                  # |integer| in a YAML file (exact as a float)
 MAX_NUMBER = 1e15                    # |number| in a YAML file (pu, MW, s: far beyond any real value)
 MAX_CONTINGENCIES = 100_000          # faults in one fault file (a range like 1-100000 counts each)
+MAX_EVENTS = 1_000                   # timed actions in one contingency's event list
 
 # --- time and steps ----------------------------------------------------------------
 MAX_TIME = 3600.0                    # s: any time (end time, fault time and duration, window T, τ)
