@@ -116,6 +116,22 @@ def sim_task(scale: float, bus: int, duration: float, x, gains, keep: bool = Fal
     return ("sim", float(scale), bus, float(duration), x, tuple(map(float, gains)), keep)
 
 
+def event_task(scale: float, events, gains, keep: bool = False, criteria=None, t_end=None) -> tuple:
+    """The task of one run of a timed event list (engine Events) with the security
+    ``criteria`` (a ``studies.criteria.Criteria``, whose stability rule decides the
+    verdict; None: the spread rule and no criteria)."""
+    return ("events", float(scale), tuple(events), tuple(map(float, gains)), keep, criteria, t_end)
+
+
+def cct_event_task(scale: float, events, clearing, gains, criteria, start: float, tol: float,
+                   max_duration: float) -> tuple:
+    """The task of a critical clearing time search on an event list: the events at
+    indices ``clearing`` (and every later one with them) are moved, the duration from
+    the first fault to them bisected, under the stability rule of ``criteria``."""
+    return ("cct_events", float(scale), tuple(events), tuple(clearing), tuple(map(float, gains)), criteria,
+            float(start), float(tol), float(max_duration))
+
+
 def run_task(task: tuple) -> dict:
     """Execute one task in this process. Never raises: failures come back as results.
     ``task_s`` in the result is the time the task took here (for pool utilization)."""
@@ -133,6 +149,10 @@ def _run_task(task: tuple) -> dict:
             return _task_sim(*task[1:])
         if kind == "cct":
             return _task_cct(*task[1:])
+        if kind == "events":
+            return _task_events(*task[1:])
+        if kind == "cct_events":
+            return _task_cct_events(*task[1:])
         if kind == "crash":          # for tests of crash isolation
             os._exit(13)
         raise ValueError(f"unknown task kind {kind!r}")
@@ -156,18 +176,48 @@ def _task_sim(scale, bus, duration, x, gains, keep=False, t_end=None):
     return out
 
 
+def _task_events(scale, events, gains, keep=False, criteria=None, t_end=None):
+    from pfscreen.studies.metrics import normalize_summary
+    sim = _simulator(scale)
+    sim.set_gains(np.asarray(gains, dtype=float))
+    res = sim.run(events=list(events), t_end=t_end, keep=keep, criteria=criteria)
+    out = normalize_summary(res.summary(), res.t_clear, float(res.t[-1]), res.t_clear + sim.metric_options.T)
+    if keep:
+        out["trajectory"] = res
+    return out
+
+
 def _task_cct(scale, bus, x, gains, start, tol, max_duration):
     """Critical clearing time by bisection on the fault duration (loss of synchronism)."""
     from pfscreen.studies.simulate import Fault
     sim = _simulator(scale)
     sim.set_gains(np.asarray(gains, dtype=float))
+    return _bisect(lambda d: sim.run(Fault(bus, d, x=x), keep=False), start, tol, max_duration)
+
+
+def _task_cct_events(scale, events, clearing, gains, criteria, start, tol, max_duration):
+    """Critical clearing time of an event list (see ``cct_event_task``)."""
+    from pfscreen.studies.sequence import shift_clearing
+    if not clearing or not any(e.action in ("fault", "line_fault") for e in events):
+        return {"status": "ok", "cct": float("nan"), "simulations": 0,
+                "message": "no fault cleared by marked events: no critical clearing time"}
+    sim = _simulator(scale)
+    sim.set_gains(np.asarray(gains, dtype=float))
+    rule = criteria.stability.rule if criteria is not None else "spread"
+    return _bisect(lambda d: sim.run(events=shift_clearing(list(events), list(clearing), d), keep=False, rule=rule),
+                   start, tol, max_duration)
+
+
+def _bisect(run, start, tol, max_duration):
+    """The largest clearing time d (within ``tol``) for which ``run(d)`` stays stable:
+    grow or shrink from ``start`` by 1.5× to bracket it, then bisect."""
     n = 0
 
     def stable(d):
         nonlocal n
         n += 1
-        r = sim.run(Fault(bus, d, x=x), keep=False)
-        if r.status == "newton_failed":
+        r = run(d)
+        if r.status == "newton_failed" or r.status == "failed":
             raise RuntimeError(f"simulation failed at duration {d:.4f} s: {r.message}")
         return r.stable
 

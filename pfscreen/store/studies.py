@@ -148,6 +148,7 @@ def write_screen(rf: ResultFile, res) -> None:
         g.attrs["U"] = json.dumps(res.unstable_set)
         g.attrs["thresholds_calibrated"] = res.calibrated
         rf.h5.attrs["p_sys"] = res.p_sys
+        write_ranking(rf.h5, res)
         if res.scans:
             sg = rf.h5.require_group("scans")
             for name, sc in res.scans.items():
@@ -162,6 +163,37 @@ def write_screen(rf: ResultFile, res) -> None:
                 s.attrs["cct"] = c.cct
                 s.attrs["threshold"] = c.threshold
     rf.flush()
+
+
+RANKING_CRITERIA = ("stability", "voltage", "frequency", "damping")
+
+
+def write_ranking(h5: h5py.File, res) -> None:
+    """``/ranking``: the contingencies most severe first, one dataset per column (rank,
+    name, severity_class, severity, status, stability_rule, message, and per criterion
+    ``<criterion>_status``, ``_value``, ``_limit``, ``_stress``, ``_worst``, ``_t``), plus
+    ``criteria_json`` (each row's whole criteria record). Rewritten whole."""
+    if "ranking" in h5:
+        del h5["ranking"]
+    g = h5.create_group("ranking")
+    rows = res.ranking
+    strs = h5py.string_dtype()
+    g.create_dataset("rank", data=np.array([c.rank for c in rows], np.int64))
+    g.create_dataset("name", data=np.array([c.name for c in rows], dtype=strs))
+    g.create_dataset("severity_class", data=np.array([c.severity_class for c in rows], np.int64))
+    g.create_dataset("severity", data=np.array([c.severity for c in rows], float))
+    for k in ("status", "stability_rule", "message", "events"):
+        g.create_dataset(k, data=np.array([str(getattr(c, k)) for c in rows], dtype=strs))
+    for name in RANKING_CRITERIA:
+        recs = [c.criteria.get(name, {}) for c in rows]
+        g.create_dataset(f"{name}_status", data=np.array([r.get("status", "not_assessed") for r in recs], dtype=strs))
+        for k in ("value", "limit", "stress", "t"):
+            g.create_dataset(f"{name}_{k}", data=np.array([math.nan if r.get(k) is None else float(r[k])
+                                                           for r in recs], float))
+        g.create_dataset(f"{name}_worst", data=np.array([str(r.get("worst") or "") for r in recs], dtype=strs))
+    g.create_dataset("criteria_json", data=np.array([json.dumps(c.criteria, default=_json_default) for c in rows],
+                                                    dtype=strs))
+    g.attrs["order"] = "severity class (3 unstable, 2 no verdict, 1 a criterion violated, 0 all met), then index"
 
 
 # ---------------------------------------------------------------------------------

@@ -11,6 +11,14 @@ Statuses: ``within_margin`` (P ≤ P̄), ``margin_violated`` (P > P̄, still sta
 metric window; counted as P = M̄), ``failed`` (no solution, with the reason; counted as
 P = M̄). S is the set within margin; U the rest that ran (approaching or past instability).
 
+Every contingency is also judged against the transient security criteria
+(``studies/criteria.py``: stability under the chosen rule, voltage recovery, frequency,
+damping), gets a severity class and index, and ``ScreenResult.ranking`` orders them most
+severe first. The criteria decide the outcome (``all_secure``) for the contingencies
+whose file states them (a ``criteria:`` block); elsewhere they are reported only.
+Event-list contingencies (fault-and-trip sequences) run as given; their CCT moves the
+clearing events and everything after them.
+
 Thresholds P̄ come from the fault file, or from ``calibrate``: P̄_i is the penalty of
 the same fault cleared at ``fraction`` × its critical clearing time (default 0.9),
 at the operating point and gains being screened. Below its CCT the penalty grows
@@ -32,9 +40,11 @@ from pfscreen import limits
 from pfscreen.case import Case
 from pfscreen.errors import InputError
 from pfscreen.io.contingencies import ContingencySet
-from pfscreen.run.pool import Pool, sim_task
+from pfscreen.run.pool import Pool, cct_event_task, event_task
+from pfscreen.studies import criteria as crit
 from pfscreen.studies.metrics import CONTINGENCY_STATUSES as STATUSES
 from pfscreen.studies.metrics import classify, p_sys
+from pfscreen.studies.sequence import shift_clearing
 
 CCT_MAX = 2.0         # s: the bisection's search limit (a CCT beyond it is reported as inf)
 
@@ -54,9 +64,28 @@ class ContingencyResult:
     message: str = ""
     max_angle_spread_deg: float = math.nan
     cct: float = math.nan
+    kind: str = "bus_fault"            # or "events"
+    events: str = ""                   # what happens when (Contingency.describe)
+    islanding: bool = False            # marked in the file: the element's loss splits the grid
+    islanded: bool = False             # the run split the grid or de-energized buses
+    stability_rule: str = "spread"
+    t_unstable: float = math.nan
+    unstable_unit: str = ""
+    criteria: dict = field(default_factory=dict)    # per criterion: status, value, limit, stress, worst, t, message
+    severity_class: int = 2            # 3 unstable, 2 no verdict, 1 a criterion violated, 0 all met
+    severity: float = math.nan         # SI = Σ stress
+    judged: bool = False               # the file states criteria: they decide the outcome
+    rank: int = 0                      # 1 = most severe
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+    @property
+    def secure(self) -> bool:
+        """Every security criterion met (or undetermined); a run without verdict is not."""
+        if self.status in ("unstable", "incomplete", "failed"):
+            return False
+        return not any(v.get("status") == "fail" for v in self.criteria.values())
 
 
 @dataclass
@@ -85,8 +114,22 @@ class ScreenResult:
     def all_within(self) -> bool:
         return all(c.status == "within_margin" for c in self.contingencies)
 
+    @property
+    def all_secure(self) -> bool:
+        """Every contingency whose file states security criteria meets them."""
+        return all(c.secure for c in self.contingencies if c.judged)
+
+    @property
+    def ranking(self) -> list[ContingencyResult]:
+        """The contingencies, most severe first (class, then severity index)."""
+        return sorted(self.contingencies, key=lambda c: c.rank)
+
     def summary(self) -> dict:
-        return {"p_sys": self.p_sys, "all_within_margin": self.all_within,
+        return {"p_sys": self.p_sys, "all_within_margin": self.all_within, "all_secure": self.all_secure,
+                "ranking": [{"rank": c.rank, "name": c.name, "severity_class": c.severity_class,
+                             "severity": c.severity, "status": c.status,
+                             "criteria": {k: v.get("status") for k, v in c.criteria.items()}}
+                            for c in self.ranking],
                 "S": self.stable_set, "U": self.unstable_set,
                 "failed": [c.name for c in self.contingencies if c.status == "failed"],
                 "simulations": self.simulations, "thresholds_calibrated": self.calibrated,
@@ -103,6 +146,22 @@ def fill(r: ContingencyResult, s: dict) -> None:
             r.__dict__[k] = float(s[k])
         r.margin = r.penalty - r.threshold
     r.status = classify(s, r.threshold)
+    r.stability_rule = s.get("stability_rule") or r.stability_rule
+    r.t_unstable = math.nan if s.get("t_unstable") is None else float(s["t_unstable"])
+    r.unstable_unit = s.get("unstable_unit") or ""
+    r.islanded = bool(s.get("islanded", False))
+    r.criteria = dict(s.get("criteria") or {})
+    if r.criteria:
+        r.severity_class, r.severity = crit.severity(r.criteria, r.status)
+    else:
+        r.severity_class = {"unstable": 3, "incomplete": 2, "failed": 2}.get(r.status, 0)
+
+
+def set_ranks(results: list[ContingencyResult]) -> None:
+    """Number the results by severity (1 = most severe)."""
+    order = crit.rank([(r.name, r.severity_class, r.severity) for r in results])
+    for k, i in enumerate(order):
+        results[i].rank = k + 1
 
 
 def parse_scan(text: str) -> np.ndarray:
@@ -129,24 +188,30 @@ def check_screen_options(case: Case, cset: ContingencySet, metric, options, *, c
     if scan is not None and len(scan) > limits.MAX_SCAN_POINTS:
         raise InputError(f"more than {limits.MAX_SCAN_POINTS} points", None, "--scan")
     longest = max([c.duration for c in cset] + ([float(np.max(scan))] if scan is not None and len(scan) else [])
-                  + [cct_max])
+                  + [cct_max] + [max(e.t for e in c.events) - case.fault_time for c in cset if c.events])
     limits.check_case(case, metric, getattr(options, "h", None), longest)
 
 
 def screen(case: Case, cset: ContingencySet, *, gains=None, jobs: int | None = None, pool: Pool | None = None,
            cct: bool = False, cct_tol: float = 1e-3, cct_max: float = CCT_MAX, scan: np.ndarray | None = None,
            calibrate: bool = False, calibrate_fraction: float = 0.9, keep_trajectories: str = "none",
-           done: dict | None = None, on_result: Callable | None = None, options=None, metric=None) -> ScreenResult:
+           done: dict | None = None, on_result: Callable | None = None, options=None, metric=None,
+           rule: str | None = None) -> ScreenResult:
     """Screen every contingency of ``cset`` on ``case``.
 
     ``done`` maps work keys (("base", i), ("cct", i), ("cal", i), ("scan", i, k)) to
     results already computed (for --resume); ``on_result(key, result)`` is called as
-    each piece finishes (to save it and report progress).
+    each piece finishes (to save it and report progress). ``rule`` (``spread`` or
+    ``coi``) overrides the stability rule of every contingency's criteria; the CCTs use
+    the same rule. A contingency without a threshold whose file states criteria gets
+    P̄ = M̄ (the criteria judge it, not the paper's margin).
     """
     cset.check_against(case)
     m = metric or case.metric
+    if rule is not None and rule not in crit.RULES:
+        raise InputError(f"unknown stability rule {rule!r}; one of {', '.join(crit.RULES)}", None, "--stability-rule")
     if not calibrate:
-        missing = [c.name for c in cset if c.threshold is None]
+        missing = [c.name for c in cset if c.threshold is None and not c.judge]
         if missing:
             raise InputError(f"no threshold for {', '.join(missing)}: set 'threshold' per contingency or in "
                              "'defaults', or use --calibrate-thresholds", cset.file, "contingencies")
@@ -156,8 +221,14 @@ def screen(case: Case, cset: ContingencySet, *, gains=None, jobs: int | None = N
     pool = pool or Pool(case, options, m, jobs)
     check_screen_options(case, cset, m, pool.options, cct_tol=cct_tol, calibrate_fraction=calibrate_fraction,
                          scan=scan, cct_max=cct_max)
-    results = [ContingencyResult(c.name, c.bus, c.duration, c.threshold if c.threshold is not None else math.nan)
-               for c in cset]
+    thr = [c.threshold if c.threshold is not None else (m.m_bar if c.judge and not calibrate else math.nan)
+           for c in cset]
+    crits = [c.criteria.with_rule(rule) for c in cset]
+    seqs = [c.sequence(case) for c in cset]
+    clearing = [c.clearing_events(case) for c in cset]
+    results = [ContingencyResult(c.name, c.bus, c.duration, thr[i], kind=c.kind, events=c.describe(),
+                                 islanding=c.islanding, stability_rule=crits[i].stability.rule, judged=c.judge)
+               for i, c in enumerate(cset)]
     sims = 0
 
     def run(keys_tasks):
@@ -177,15 +248,17 @@ def screen(case: Case, cset: ContingencySet, *, gains=None, jobs: int | None = N
     gl = lam if len(lam) else np.zeros(len(case.gain_names()))
     keep_base = keep_trajectories != "none"
 
-    def sim_of(c, duration=None, keep=False):
-        return sim_task(case.scale, c.bus, c.duration if duration is None else duration, c.x, gl, keep)
+    def sim_of(i, duration=None, keep=False):
+        ev = seqs[i] if duration is None else shift_clearing(seqs[i], clearing[i], duration)
+        return event_task(case.scale, ev, gl, keep, crits[i])
 
     try:
         if own:
             pool.__enter__()
-        run([(("base", i), sim_of(c, keep=keep_base)) for i, c in enumerate(cset)])
+        run([(("base", i), sim_of(i, keep=keep_base)) for i, c in enumerate(cset)])
         if cct or calibrate:
-            run([(("cct", i), ("cct", case.scale, c.bus, c.x, tuple(gl), c.duration, cct_tol, cct_max))
+            run([(("cct", i), cct_event_task(case.scale, seqs[i], clearing[i], gl, crits[i],
+                                             c.duration if c.duration > 0 else 0.1, cct_tol, cct_max))
                  for i, c in enumerate(cset)])
             for i in range(len(cset)):
                 r = done[("cct", i)]
@@ -195,7 +268,7 @@ def screen(case: Case, cset: ContingencySet, *, gains=None, jobs: int | None = N
             for i, c in enumerate(cset):
                 cc = results[i].cct
                 if math.isfinite(cc) and cc > 0:
-                    cal.append((("cal", i), sim_of(c, calibration_duration(cc, calibrate_fraction))))
+                    cal.append((("cal", i), sim_of(i, calibration_duration(cc, calibrate_fraction))))
             run(cal)
             for i, c in enumerate(cset):
                 r = done.get(("cal", i))
@@ -205,16 +278,19 @@ def screen(case: Case, cset: ContingencySet, *, gains=None, jobs: int | None = N
                     # stable beyond cct_max (or no CCT): the cap is the only margin left
                     results[i].threshold = m.m_bar
         if scan is not None:
-            run([(("scan", i, k), sim_of(c, float(d)))
-                 for i, c in enumerate(cset) for k, d in enumerate(scan)])
+            run([(("scan", i, k), sim_of(i, float(d)))
+                 for i, c in enumerate(cset) for k, d in enumerate(scan) if clearing[i]])
     finally:
         if own:
             pool.__exit__(None, None, None)
     for i in range(len(cset)):
         fill(results[i], done[("base", i)])
+    set_ranks(results)
     out = ScreenResult(results, m.m_bar, simulations=sims, calibrated=calibrate)
     if scan is not None:
         for i, c in enumerate(cset):
+            if not clearing[i]:
+                continue
             rs = [done[("scan", i, k)] for k in range(len(scan))]
             out.scans[c.name] = {
                 "durations": np.asarray(scan, dtype=float),
