@@ -48,22 +48,85 @@ def _parse_fault(text: str, case):
     return Fault(bus, duration)
 
 
+def _parse_trip(text: str, case, t_clear: float | None):
+    """``--trip KIND:NAME@T`` (KIND branch, generator or load; T in s or ``clear``)."""
+    from pfscreen.engine.events import Event
+    kind, sep, rest = text.partition(":")
+    name, at, when = rest.rpartition("@")
+    if not sep or not at or kind not in ("branch", "generator", "load") or not name:
+        raise InputError(f"expected branch:NAME@T, generator:NAME@T or load:NAME@T (T in s, or clear), got "
+                         f"{text!r}", None, "--trip")
+    if when == "clear":
+        if t_clear is None:
+            raise InputError(f"{text}: @clear needs --fault (the trip happens when the fault is cleared)", None,
+                             "--trip")
+        t = t_clear
+    else:
+        try:
+            t = float(when)
+        except ValueError:
+            raise InputError(f"{text}: the time after @ must be a number of seconds or 'clear'", None,
+                             "--trip") from None
+        limits.number("--trip", t, lo=0.0, hi=limits.MAX_TIME)
+    known = {"branch": case.branch_index(), "generator": case.generator_index(),
+             "load": {ld.name: i for i, ld in enumerate(case.loads)}}[kind]
+    if name not in known:
+        some = ", ".join(list(known)[:8]) + (", ..." if len(known) > 8 else "")
+        raise InputError(f"{text}: unknown {kind} {name!r} (the case has: {some or 'none'})", None, "--trip")
+    action = {"branch": "open", "generator": "trip_generator", "load": "trip_load"}[kind]
+    return Event(t, action, name)
+
+
+def _contingency(path: str, name: str | None, case):
+    """The contingency ``name`` of the contingency file ``path`` (the only one if the
+    file holds one)."""
+    from pfscreen.io.contingencies import load_contingencies
+    cset = load_contingencies(path)
+    names = [c.name for c in cset]
+    if name is None:
+        if len(cset) > 1:
+            raise InputError(f"the file holds {len(cset)} contingencies: choose one with --name (e.g. "
+                             f"{', '.join(names[:3])})", cset.file, "--name")
+        c = cset.items[0]
+    elif name not in names:
+        close = [n for n in names if name.lower() in n.lower()][:5]
+        raise InputError(f"no contingency named {name!r}" + (f" (did you mean {', '.join(close)}?)" if close else ""),
+                         cset.file, "--name")
+    else:
+        c = cset.items[names.index(name)]
+    for w in cset.check_against(case):
+        click.echo(f"pfscreen: warning: {w}", err=True)
+    return c
+
+
 @main.command()
 @click.argument("case_name", metavar="CASE")
 @click.option("--fault", "fault_spec", metavar="BUS:DURATION", help="Three-phase fault, e.g. 4:0.10 (none: undisturbed run).")
 @click.option("--fault-x", type=float, default=None, help="Fault shunt reactance, pu (default the case's, 1e-4).")
+@click.option("--contingency", "cont_file", type=click.Path(dir_okay=False),
+              help="Run a contingency of this contingency file (events and criteria as it gives them).")
+@click.option("--name", "cont_name", default=None, help="Which contingency of --contingency (needed if it holds several).")
+@click.option("--trip", "trips", multiple=True, metavar="KIND:NAME@T",
+              help="Also open a branch or trip a generator or load at T s (or @clear: when --fault is cleared); "
+                   "repeatable, e.g. --trip branch:7-5@clear.")
+@click.option("--stability-rule", type=click.Choice(["spread", "coi"]), default=None,
+              help="Loss of synchronism: the 180° spread at the first swing (default) or a pole slipped against the "
+                   "centre of inertia, over the whole window.")
 @click.option("--t-end", type=float, default=None, help="End time, s (default clearing + metric window).")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="Write trajectories to this HDF5 file.")
 @click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
 @common_case_options
 @guarded
-def simulate(case_name, fault_spec, fault_x, t_end, output, overwrite, gains_file, scale, step,
-             alpha, T, tau, m_bar, as_json):
-    """Simulate one fault (or an undisturbed run) and report the stability metric
-    (exit 3 if unstable, failed, or the run ends before the metric window does)."""
+def simulate(case_name, fault_spec, fault_x, cont_file, cont_name, trips, stability_rule, t_end, output, overwrite,
+             gains_file, scale, step, alpha, T, tau, m_bar, as_json):
+    """Simulate one fault, a contingency of a contingency file or an undisturbed run, and
+    report the stability metric and the security criteria (exit 3 if unstable, failed,
+    incomplete - a fault never cleared or a run that ends before the metric window
+    does - or, for a file that states criteria, a criterion violated)."""
     from dataclasses import replace
 
     from pfscreen.engine.integrator import Options
+    from pfscreen.studies.criteria import Criteria
     from pfscreen.studies.simulate import Simulator
     from pfscreen.studies.metrics import normalize_summary
     install_signals()
@@ -71,18 +134,29 @@ def simulate(case_name, fault_spec, fault_x, t_end, output, overwrite, gains_fil
     limits.positive("--t-end", t_end, hi=limits.MAX_TIME)
     limits.positive("--fault-x", fault_x, hi=limits.MAX_NUMBER)
     check_output(output)
+    if cont_file and fault_spec:
+        raise InputError("give --fault or --contingency, not both", None, "--contingency")
+    if cont_name and not cont_file:
+        raise InputError("--name chooses a contingency of --contingency FILE", None, "--name")
     case, gains = prepare_case(case_name, gains_file, scale)
     fault = _parse_fault(fault_spec, case) if fault_spec else None
     if fault is not None and fault_x is not None:
         fault = replace(fault, x=fault_x)
+    cont = _contingency(cont_file, cont_name, case) if cont_file else None
+    events = cont.sequence(case) if cont is not None else []
+    t_fault_clear = case.fault_time + fault.duration if fault is not None else None
+    events += [_parse_trip(t, case, t_fault_clear) for t in trips]
+    criteria = (cont.criteria if cont is not None else Criteria()).with_rule(stability_rule)
+    judge = cont is not None and cont.judge
     mopts = metric_options(case, alpha, T, tau, m_bar)
     limits.check_case(case, mopts)
-    t_clear = case.fault_time + (fault.duration if fault else 0.0)
+    t_clear = max([case.fault_time + (fault.duration if fault else 0.0)] + [e.t for e in events])
     limits.run_length(t_end if t_end is not None else t_clear + mopts.T, step,
                       states=limits.case_variables(case), name="--t-end" if t_end is not None else "run length")
     opts = Options(h=step)
     options = {"fault": fault_spec, "fault_x": fault_x, "t_end": t_end, "step": step, "scale": scale or 1.0,
-               "metric": mopts.__dict__, "gains": case.gains()}
+               "metric": mopts.__dict__, "gains": case.gains(), "contingency": cont_file, "name": cont_name,
+               "trips": list(trips), "stability_rule": criteria.stability.rule}
     out = None
     if output:
         from pfscreen.store.results import ResultFile, inputs_digest
@@ -90,13 +164,18 @@ def simulate(case_name, fault_spec, fault_x, t_end, output, overwrite, gains_fil
                          digest=inputs_digest(case.text, case.scale, case.gains(), options)).__enter__()
     try:
         sim = Simulator(case, opts, mopts)
-        res = sim.run(fault, t_end=t_end)
+        res = sim.run(fault, t_end=t_end, events=events, criteria=criteria)
         summary = normalize_summary(res.summary(), res.t_clear, float(res.t[-1]), res.t_clear + mopts.T)
         summary.update({"case": case.name, "scale": case.scale, "gains": case.gains(),
-                        "t_end": float(res.t[-1]), "output": output})
+                        "t_end": float(res.t[-1]), "output": output,
+                        "contingency": cont.name if cont is not None else None,
+                        "events": [f"{e.t:g} s {e.action} {e.target}" + (f" (end {e.end})" if e.end else "")
+                                   for e in sorted(res_events(fault, events, case), key=lambda e: e.t)],
+                        "criteria_judged": judge})
         if out is not None:
             from pfscreen.store.results import trajectory_bytes, write_trajectory
-            name = f"fault_bus{fault.bus}_{fault.duration:g}s" if fault else "undisturbed"
+            name = (cont.name if cont is not None else f"fault_bus{fault.bus}_{fault.duration:g}s" if fault
+                    else "events" if events else "undisturbed")
             with out.guard(trajectory_bytes(res)):
                 write_trajectory(out.h5.create_group("runs").create_group(name), res, summary=summary)
             out.finish()
@@ -107,16 +186,23 @@ def simulate(case_name, fault_spec, fault_x, t_end, output, overwrite, gains_fil
         emit_json(summary)
     else:
         render.print_simulation(summary)
-    sys.exit(EXIT_OK if summary["status"] == "ok" else EXIT_VIOLATION)
+    failed = judge and any(v["status"] == "fail" for v in (summary.get("criteria") or {}).values())
+    sys.exit(EXIT_OK if summary["status"] == "ok" and not failed else EXIT_VIOLATION)
+
+
+def res_events(fault, events, case):
+    """Every event of a simulate run (the fault's two and the others)."""
+    return (fault.events(case) if fault is not None else []) + list(events)
 
 
 def _faults_and_case(case_name, faults_name, gains_file, scale, need_thresholds: str | None = None):
     from pfscreen.io.contingencies import load_contingencies
     case, _ = prepare_case(case_name, gains_file, scale)
     cset = load_contingencies(faults_name)
-    cset.check_against(case)
+    for w in cset.check_against(case):
+        click.echo(f"pfscreen: warning: {w}", err=True)
     if need_thresholds is not None:
-        missing = [c.name for c in cset if c.threshold is None]
+        missing = [c.name for c in cset if c.threshold is None and not c.judge]
         if missing:
             raise InputError(f"no threshold for {', '.join(missing)}{need_thresholds}", cset.file, "contingencies")
     return case, cset
@@ -141,12 +227,17 @@ def _faults_and_case(case_name, faults_name, gains_file, scale, need_thresholds:
 @click.option("--overwrite", is_flag=True, help="Replace existing output files (the result and --write-faults).")
 @click.option("--resume", is_flag=True, help="Finish an interrupted run in -o without redoing finished work.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
+@click.option("--stability-rule", type=click.Choice(["spread", "coi"]), default=None,
+              help="Override the file's stability rule (default spread: 180° at the first swing; coi: a pole "
+                   "slipped against the centre of inertia); the CCTs use it too.")
 @common_case_options
 @guarded
 def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresholds, calibrate_fraction,
-           write_faults, save_trajectories, output, overwrite, resume, quiet, gains_file, scale, step,
+           write_faults, save_trajectories, output, overwrite, resume, quiet, stability_rule, gains_file, scale, step,
            alpha, T, tau, m_bar, as_json):
-    """Screen every contingency of FAULTS: penalties, margins, P_sys (exit 3 if any margin is violated)."""
+    """Screen every contingency of FAULTS: penalties, margins, P_sys, the security criteria
+    and the ranking by severity (exit 3 if a margin is violated, a run is unstable,
+    failed or incomplete, or - where the file states criteria - a criterion is violated)."""
     from pfscreen.io.contingencies import write_contingencies
     from pfscreen.engine.integrator import Options
     from pfscreen.store.files import check_side_output
@@ -175,7 +266,8 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
     gains = list(case.gains().values())
     options = {"step": step, "scale": case.scale, "metric": mopts.__dict__, "gains": case.gains(),
                "cct": do_cct, "cct_tol": cct_tol, "scan": scan, "calibrate": calibrate_thresholds,
-               "calibrate_fraction": calibrate_fraction, "save_trajectories": save_trajectories}
+               "calibrate_fraction": calibrate_fraction, "save_trajectories": save_trajectories,
+               **({"stability_rule": stability_rule} if stability_rule else {})}
     n_work = len(cset) * (1 + (do_cct or calibrate_thresholds) + calibrate_thresholds
                           + (len(scan_d) if scan_d is not None else 0))
     prog = Progress(n_work, "screening", quiet)
@@ -193,7 +285,7 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
                          calibrate=calibrate_thresholds, calibrate_fraction=calibrate_fraction,
                          keep_trajectories=save_trajectories, done=done,
                          on_result=ScreenRecorder(rf, cset, save_trajectories, prog.advance),
-                         options=opts, metric=mopts)
+                         options=opts, metric=mopts, rule=stability_rule)
         if rf is not None:
             write_screen(rf, res)
             rf.finish()
@@ -217,7 +309,7 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
         emit_json(summary)
     else:
         render.print_screen(summary, do_cct or calibrate_thresholds)
-    sys.exit(EXIT_OK if res.all_within else EXIT_VIOLATION)
+    sys.exit(EXIT_OK if res.all_within and res.all_secure else EXIT_VIOLATION)
 
 
 @main.command()
@@ -405,6 +497,84 @@ def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_ite
     else:
         render.print_sweep(summary)
     sys.exit(EXIT_OK if res.all_held else EXIT_VIOLATION)
+
+
+def _list_case(case_name, dyr, unsupported):
+    """A case for listing contingencies: YAML (or a built-in name), or a PSS/E RAW file
+    with optional DYR files (their machine records say which units can be tripped)."""
+    from pfscreen.case import load_case
+    if str(case_name).lower().endswith(".raw"):
+        from pfscreen.io.psse import read_psse
+        case, warnings = read_psse(case_name, list(dyr) or None, unsupported=unsupported)
+        return case
+    if dyr:
+        raise InputError("--dyr goes with a PSS/E RAW case", None, "--dyr")
+    return load_case(case_name)
+
+
+@main.command()
+@click.argument("case_name", metavar="CASE")
+@click.option("--dyr", multiple=True, type=click.Path(dir_okay=False, exists=True),
+              help="PSS/E DYR file(s) of a RAW case (which units have a machine model).")
+@click.option("--unsupported", type=click.Choice(["error", "drop"]), default="error", show_default=True,
+              help="DYR records of models pfscreen does not have: refuse, or drop them (units without a machine "
+                   "are then not listed).")
+@click.option("--kind", required=True, type=click.Choice(["lines", "buses", "generators"]),
+              help="Lines: a fault at each end (or the middle) cleared by opening the line; buses: a bus fault "
+                   "cleared without opening; generators: each unit tripped.")
+@click.option("--kv-min", type=float, default=None, help="Only elements whose buses are at or above this base kV.")
+@click.option("--clearing", type=float, default=5.0, show_default=True, help="Clearing time (near end), cycles.")
+@click.option("--remote-clearing", type=float, default=None,
+              help="Remote-end clearing time of a line fault at an end, cycles (default: --clearing).")
+@click.option("--faults-at", type=click.Choice(["ends", "mid"]), default="ends", show_default=True,
+              help="Line faults at both ends (two contingencies per line) or at the middle (one).")
+@click.option("--stability-rule", type=click.Choice(["spread", "coi"]), default="spread", show_default=True,
+              help="The stability rule written into the list's criteria.")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Contingency file to write.")
+@click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
+@guarded
+def contingencies(case_name, dyr, unsupported, kind, kv_min, clearing, remote_clearing, faults_at, stability_rule,
+                  output, overwrite, as_json):
+    """Write the N-1 contingency list of CASE (a YAML case or a PSS/E RAW file) as a
+    contingency file, with the security criteria it is to be judged by. Elements whose
+    loss islands part of the grid are kept and marked islanding."""
+    from pfscreen.store.files import check_side_output, write_text_atomic
+    from pfscreen.studies.criteria import Criteria
+    from pfscreen.studies.nminus1 import generate, to_yaml
+    install_signals()
+    limits.number("--kv-min", kv_min, lo=0.0, hi=limits.MAX_NUMBER)
+    for name, v in (("--clearing", clearing), ("--remote-clearing", remote_clearing)):
+        limits.positive(name, v, hi=limits.MAX_TIME * 60)
+    check_side_output(output, overwrite=overwrite, inputs=(case_name, *dyr), what="contingency file")
+    case = _list_case(case_name, dyr, unsupported)
+    n1 = generate(case, kind, kv_min=kv_min, clearing=clearing, remote_clearing=remote_clearing, faults_at=faults_at)
+    if not len(n1):
+        why = "; ".join(f"{n} {k}" for k, n in n1.skipped.items()) or "none in the case"
+        raise InputError(f"no {kind} to list ({why})", None, "--kind")
+    f = case.freq_hz
+    crit = Criteria().with_rule(stability_rule)
+    from dataclasses import replace
+    crit = replace(crit, frequency=replace(crit.frequency, floor_hz=round(59.6 * f / 60.0, 4)))
+    cmd = " ".join(["pfscreen"] + sys.argv[1:])
+    comment = (f"N-1 {kind} of {case.name} ({len(n1)} contingencies) written by: {cmd}\n"
+               + (f"Fault at t = {case.fault_time:g} s, cleared after {clearing:g} cycles"
+                  + (f" (remote end {remote_clearing:g} cycles)" if kind == "lines" and remote_clearing else "")
+                  if kind != "generators" else f"Units tripped at t = {case.fault_time:g} s")
+               + ".\n" + (f"Left out: " + ", ".join(f"{n} {k}" for k, n in n1.skipped.items()) + ".\n"
+                          if n1.skipped else "")
+               + (f"{n1.islanding} contingencies island part of the grid (marked islanding).\n" if n1.islanding
+                  else ""))
+    write_text_atomic(output, to_yaml(n1, crit, comment), overwrite=True, what="contingency file")
+    summary = {"case": case.name, "kind": kind, "contingencies": len(n1), "islanding": n1.islanding,
+               "skipped": n1.skipped, "output": output}
+    if as_json:
+        emit_json(summary)
+    else:
+        click.echo(f"{output}: {len(n1)} contingencies ({kind}"
+                   + (f", {n1.islanding} islanding" if n1.islanding else "")
+                   + (f"; left out: " + ", ".join(f"{n} {k}" for k, n in n1.skipped.items()) if n1.skipped else "")
+                   + ")")
 
 
 @main.command()

@@ -15,17 +15,26 @@ def _f(v, fmt):
 def print_simulation(s: dict) -> None:
     from rich.console import Console
     from rich.table import Table
-    t = Table(title=f"pfscreen simulate {s['case']}"
-                    + (f": fault at bus {s['fault_bus']}, {s['fault_duration']:g} s" if s["fault_bus"] else ": undisturbed"),
-              show_header=False)
+    what = (f": {s['contingency']}" if s.get("contingency") else
+            f": fault at bus {s['fault_bus']}, {s['fault_duration']:g} s" if s["fault_bus"] else
+            ": events" if s.get("events") else ": undisturbed")
+    t = Table(title=f"pfscreen simulate {s['case']}{what}", show_header=False)
     t.add_column("quantity")
     t.add_column("value", justify="right")
     t.add_row("status", s["status"] + (f" ({s['message']})" if s["message"] else ""))
+    for e in s.get("events") or []:
+        t.add_row("  event", e)
+    if s.get("stability_rule"):
+        t.add_row("stability rule", s["stability_rule"])
     t.add_row("metric M", _f(s['metric'], ".6g"))
     t.add_row("  frequency part", _f(s['metric_frequency'], ".6g"))
     t.add_row("  voltage part", _f(s['metric_voltage'], ".6g"))
     t.add_row("penalty P = min(M, M̄)", _f(s['penalty'], ".6g"))
     t.add_row("max angle spread", f"{s['max_angle_spread_deg']:.2f} deg")
+    for name, c in (s.get("criteria") or {}).items():
+        t.add_row(f"{name} criterion", f"{c['status']}: {c['message']}" if c.get("message") else c["status"])
+    if s.get("severity") is not None:
+        t.add_row("severity (class, index)", f"{s['severity_class']}, {_f(s['severity'], '.3f')}")
     t.add_row("steps / Newton its / Jacobians", f"{s['steps']} / {s['newton_iterations']} / {s['jacobians']}")
     t.add_row("wall time", f"{s['wall_s'] * 1000:.1f} ms")
     if s.get("output"):
@@ -55,6 +64,44 @@ def print_screen(s: dict, with_cct: bool) -> None:
     con.print(f"P_sys = {s['p_sys']:.6g}   S (within margin): {', '.join(s['S']) or '-'}   "
               f"U (approaching instability): {', '.join(s['U']) or '-'}"
               + (f"   failed: {', '.join(s['failed'])}" if s["failed"] else ""))
+    print_ranking(s, con)
+
+
+CRITERIA = ("stability", "voltage", "frequency", "damping")
+_MARK = {"pass": "ok", "fail": "FAIL", "undetermined": "?", "not_assessed": "-"}
+
+
+def print_ranking(s: dict, con=None, top: int | None = None) -> None:
+    """The contingencies most severe first: class, severity index, each criterion's
+    status with the worst element and time of the binding one."""
+    from rich.console import Console
+    from rich.table import Table
+    con = con or Console(width=None if sys.stdout.isatty() else 160)
+    by_name = {c["name"]: c for c in s["contingencies"]}
+    rows = s.get("ranking") or []
+    t = Table(title="ranking by severity (most severe first)" + (f", top {top}" if top and top < len(rows) else ""))
+    for c in ["#", "name", "class", "SI", "rule"] + list(CRITERIA) + ["worst"]:
+        t.add_column(c, justify="right" if c in ("#", "class", "SI") else "left")
+    for r in rows[:top] if top else rows:
+        c = by_name[r["name"]]
+        crit = c.get("criteria") or {}
+        worst = ""
+        fails = [(k, v) for k, v in crit.items() if v.get("status") == "fail"] or \
+            sorted(((k, v) for k, v in crit.items() if v.get("stress") == v.get("stress") and v.get("stress")),
+                   key=lambda kv: -kv[1]["stress"])[:1]
+        if fails:
+            k, v = fails[0]
+            worst = (f"{k}: {v.get('worst_kind') or ''} {v.get('worst') or '-'}"
+                     + (f" at {v['t']:.3f} s" if v.get("t") is not None else ""))
+        if c["status"] in ("failed", "incomplete"):
+            worst = c["status"] + (f": {c['message'][:60]}" if c.get("message") else "")
+        t.add_row(str(r["rank"]), r["name"], str(r["severity_class"]), _f(r["severity"], ".3f"),
+                  c.get("stability_rule", ""), *[_MARK.get(crit.get(k, {}).get("status"), "-") for k in CRITERIA],
+                  worst)
+    con.print(t)
+    if rows:
+        con.print("class: 3 loss of synchronism, 2 no verdict (failed, fault never cleared, window cut short), "
+                  "1 a criterion violated, 0 all met; SI = sum of the criteria's normalized stresses (1 = at a limit)")
 
 
 def print_optimize(s):
