@@ -16,6 +16,8 @@ def _interrupt(signum, frame):
 
 def main():
     signal.signal(signal.SIGTERM, _interrupt)
+    for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(k, "1")       # parallel by processes: one BLAS thread each (run/threads.py)
     try:
         from pfscreen.cli.main import main as cli
     except KeyboardInterrupt:

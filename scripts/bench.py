@@ -52,6 +52,21 @@ screening and probe measurement as the CPU time /proc/stat counts minus what thi
 and its workers used ("median", "max" over the measurements). Above 0.25 a warning is
 printed: the parallel figures then depend on what the other work did at each moment.
 
+n1 (``--n1 wecc240,activsg2000``; ``--n1-only`` skips the other sections): the full N-1
+line list of a shared PSS/E case (``pfscreen contingencies --kind lines``: a fault at each
+end of every line, 5-cycle clearing) screened with ``jobs`` workers (``--n1-jobs``, 2)
+through ``screen`` with its security criteria, from a fresh pool. ``--n1-sample N``
+screens N contingencies evenly spread over the list instead of all of them and
+extrapolates the total (``n1_<case>_full_s_estimate`` = list size / rate). Reported per
+case: contingencies listed and screened, wall time, contingencies per second, the
+per-simulation time inside the workers (median, 90th percentile, max), the pool's
+delivered parallelism (summed task time / wall), the CPU probe's speedup measured right
+after, and pool_efficiency = delivered parallelism / probe speedup; the set-up time (case
+read, list written and read back) is reported apart; the wall time includes the pool's
+start (workers forked after the power flow and models are built in the parent). ACTIVSg2000 is
+read with ``--unsupported drop --init-limits extend``; the case files are found in
+``$PFSCREEN_SHARED``, else ``<repo>/../shared``, else ``/work/shared``.
+
 A section that fails is reported on stderr and as null in the output; the other sections
 still run and the exit code is then 1.
 """
@@ -346,6 +361,89 @@ def bench_sweep(repeats: int) -> dict:
 
 
 # ---------------------------------------------------------------------------------
+# N-1 line lists of the shared PSS/E cases
+
+N1_CASES = {
+    "wecc240": ("wecc240/240busWECC_2018_PSS_fixedshunt.raw", "wecc240/240busWECC_2018_PSS_mod.dyr", False),
+    "activsg2000": ("activsg2000/ACTIVSg2000.RAW", "activsg2000/ACTIVSg2000_dynamics.dyr", True),
+}
+
+
+def shared_dir():
+    """$PFSCREEN_SHARED, else <repo>/../shared, else /work/shared (None if none exists)."""
+    from pathlib import Path
+    repo = Path(__file__).resolve().parent.parent
+    for cand in (os.environ.get("PFSCREEN_SHARED"), repo.parent / "shared", "/work/shared"):
+        if cand and (Path(cand) / "cases" / "psse").is_dir():
+            return Path(cand)
+    return None
+
+
+def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float) -> dict:
+    import numpy as np
+
+    from pfscreen.io.contingencies import parse_contingencies
+    from pfscreen.io.psse import read_psse
+    from pfscreen.io.yamlio import read_yaml
+    from pfscreen.run.pool import Pool
+    from pfscreen.studies.criteria import Criteria
+    from pfscreen.studies.nminus1 import generate, to_yaml
+    from pfscreen.studies.screening import screen
+    shared = shared_dir()
+    if shared is None:
+        raise RuntimeError("shared/cases/psse not found (set PFSCREEN_SHARED)")
+    raw, dyr, extend = N1_CASES[name]
+    t0 = time.perf_counter()
+    case, _ = read_psse(shared / "cases" / "psse" / raw, shared / "cases" / "psse" / dyr, unsupported="drop")
+    if extend:
+        case = case.with_init_limits("extend")
+    n1 = generate(case, "lines", clearing=5.0)
+    cset = parse_contingencies(read_yaml(f"{name}-n1.yaml", to_yaml(n1, Criteria())))
+    n_all = len(cset)
+    if sample is not None and sample < n_all:
+        pick = np.unique(np.linspace(0, n_all - 1, sample).round().astype(int))
+        cset = dataclasses.replace(cset, items=tuple(cset.items[i] for i in pick))
+    n = len(cset)
+    task_s = []
+    pool = Pool(case, jobs=jobs)
+    from pfscreen.run.pool import _load_kernels
+    _load_kernels(case, pool.options, pool.metric)     # compiled kernels and the case's models, before the clock
+    c0 = _children_cpu()
+    with OtherLoad():
+        try:
+            pool.__enter__()
+            t_setup = time.perf_counter() - t0
+            t1 = time.perf_counter()
+            res = screen(case, cset, pool=pool, on_result=lambda k, r: task_s.append(r.get("task_s", math.nan)))
+            wall = time.perf_counter() - t1
+        finally:
+            _close(pool)
+    cpu = _children_cpu() - c0
+    probe_n = calibrate_probe(probe_s)
+    ctx = mp.get_context()
+    t_single = _run_probe(ctx, probe_n, 1)
+    t_par = _run_probe(ctx, probe_n, jobs) if jobs > 1 else t_single
+    probe = jobs * t_single / t_par if jobs > 1 else 1.0
+    ts = np.array(task_s)
+    delivered = float(np.nansum(ts) / wall)
+    counts = {}
+    for c in res.contingencies:
+        counts[c.status] = counts.get(c.status, 0) + 1
+    classes = {}
+    for c in res.contingencies:
+        classes[str(c.severity_class)] = classes.get(str(c.severity_class), 0) + 1
+    rate = n / wall
+    p = f"n1_{name}"
+    return {f"{p}_listed": n_all, f"{p}_screened": n, f"{p}_jobs": jobs, f"{p}_setup_s": t_setup,
+            f"{p}_wall_s": wall, f"{p}_per_s": rate, f"{p}_full_s_estimate": n_all / rate,
+            f"{p}_sim_s_median": float(np.nanmedian(ts)), f"{p}_sim_s_p90": float(np.nanpercentile(ts, 90)),
+            f"{p}_sim_s_max": float(np.nanmax(ts)), f"{p}_worker_cpu_s": cpu, f"{p}_parallelism": delivered,
+            f"{p}_cpu_probe_speedup": probe, f"{p}_pool_efficiency": delivered / probe if probe else None,
+            f"{p}_statuses": counts, f"{p}_severity_classes": classes,
+            f"{p}_failed": [f"{c.name}: {c.message}" for c in res.contingencies if c.status == "failed"][:5]}
+
+
+# ---------------------------------------------------------------------------------
 # CPU probe: what two processes can gain on this machine
 
 def _probe_loop(n: int) -> float:
@@ -418,6 +516,10 @@ def main() -> int:
     ap.add_argument("--pool-repeats", type=int, default=None,
                     help="repeats of each screening measurement (5; quick 3)")
     ap.add_argument("--copies", type=int, default=4, help="copies of the 6 ieee11 faults to screen (4)")
+    ap.add_argument("--n1", default="", help="N-1 line lists to screen: wecc240, activsg2000 (comma-separated)")
+    ap.add_argument("--n1-sample", type=int, default=None, help="screen this many contingencies of each list")
+    ap.add_argument("--n1-jobs", type=int, default=2, help="workers for the N-1 screens (2)")
+    ap.add_argument("--n1-only", action="store_true", help="only the N-1 sections")
     a = ap.parse_args()
     rep = a.repeats if a.repeats is not None else (5 if a.quick else 21)
     prep = a.pool_repeats if a.pool_repeats is not None else (3 if a.quick else 5)
@@ -439,6 +541,16 @@ def main() -> int:
         ("sweep", lambda: bench_sweep(1 if a.quick else 3), ("sweep_s", "sweep_simulations_per_s")),
         ("simulate", lambda: bench_simulate(rep), ("simulate_ms", "steps", "us_per_step")),
     ]
+    n1 = [x for x in a.n1.split(",") if x]
+    for x in n1:
+        if x not in N1_CASES:
+            ap.error(f"--n1: unknown case {x!r} (one of {', '.join(N1_CASES)})")
+    if a.n1_only:
+        sections = []
+    sections += [(f"n1 {x}", (lambda x=x: bench_n1(x, a.n1_jobs, a.n1_sample, 0.5 if a.quick else 1.0)),
+                  (f"n1_{x}_per_s",)) for x in n1]
+    from pfscreen.run.threads import single_blas_thread
+    single_blas_thread()                        # as the command line runs (run/threads.py)
     parts: dict = {}
     for name, fn, keys in sections:
         if not a.json:
@@ -450,8 +562,8 @@ def main() -> int:
             print(f"bench: {name} failed: {errors[name]}", file=sys.stderr)
             traceback.print_exc(file=sys.stderr)
             parts[name] = dict.fromkeys(keys)
-    for name in ("simulate", "pool + cpu probe", "cct", "optimize", "sweep"):     # report order
-        out.update(parts[name])
+    for name in ["simulate", "pool + cpu probe", "cct", "optimize", "sweep"] + [f"n1 {x}" for x in n1]:
+        out.update(parts.get(name, {}))
     ps, cs = out.get("pool_speedup"), out.get("cpu_probe_speedup")
     out["pool_efficiency"] = ps / cs if ps and cs else None
     out["cpus"] = mp.cpu_count()

@@ -268,3 +268,31 @@ def test_severity_classes_and_ranking():
     assert crit.severity(res(0.1, 0.1, 0.1, 0.1), "incomplete")[0] == 2
     order = crit.rank([("a", 0, 2.0), ("b", 3, 1.0), ("c", 1, 0.5), ("d", 0, 3.0), ("e", 2, math.nan)])
     assert [("abcde")[i] for i in order] == ["b", "e", "c", "d", "a"]
+
+
+def test_screen_cct_of_a_fault_and_trip_moves_the_remote_end():
+    """The CCT of a line-end fault whose far end opens 50 ms after the near end: the
+    near-end clearing is bisected and the far end follows 50 ms behind, so the CCT is
+    shorter than with both ends opening together."""
+    from pfscreen.io.contingencies import parse_contingencies
+    from pfscreen.io.yamlio import read_yaml
+    from pfscreen.studies.screening import screen
+    case = load_case("ieee11")
+    cs = parse_contingencies(read_yaml("f.yaml", """
+criteria: {stability: {rule: spread}}
+contingencies:
+  - name: delayed
+    events:
+      - {t: 1.0, fault: {branch: "7-5", end: "7"}}
+      - {t: 1.1, open: [{branch: "7-5", end: "7"}], clearing: true}
+      - {t: 1.15, open: [{branch: "7-5", end: "5"}]}
+  - name: together
+    events:
+      - {t: 1.0, fault: {branch: "7-5", end: "7"}}
+      - {t: 1.1, open: [7-5], clearing: true}
+"""))
+    res = screen(case, cs, jobs=0, cct=True, cct_tol=2e-3)
+    d, t = res.contingencies
+    assert d.kind == "events" and d.duration == pytest.approx(0.1)
+    assert 0.05 < d.cct < t.cct                      # the far end's 50 ms feed of the fault costs margin
+    assert res.ranking[0].rank == 1 and d.criteria["stability"]["status"] == "pass"

@@ -31,6 +31,8 @@ def main():
     CASE and FAULTS are YAML files or the names of built-in ones (ieee11, ieee9, smib,
     smoke; ieee11-faults, smoke-faults).
     """
+    from pfscreen.run.threads import single_blas_thread
+    single_blas_thread()
 
 
 def _parse_fault(text: str, case):

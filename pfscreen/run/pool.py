@@ -84,6 +84,8 @@ if hasattr(os, "register_at_fork"):
 
 
 def _init_worker(case, options, metric, ignore_sigint=True):
+    from pfscreen.run.threads import single_blas_thread
+    single_blas_thread()                       # the pool is the parallelism: no BLAS threads on top
     if ignore_sigint:
         signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent handles Ctrl-C
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
