@@ -93,6 +93,7 @@ class Optimizer:
     def __init__(self, case: Case, cset: ContingencySet, pool: Pool, opts: OptimizeOptions | None = None,
                  on_iteration: Callable[[dict], None] | None = None,
                  on_event: Callable[[dict], None] | None = None):
+        cset.require_bus_faults("optimize")
         cset.check_against(case)
         self.case, self.cset, self.pool = case, cset, pool
         self.o = opts or OptimizeOptions()

@@ -101,6 +101,7 @@ def sweep(case: Case, cset: ContingencySet, scales, *, gains=None, jobs: int | N
           options=None, metric=None) -> SweepResult:
     """Run the load sweep. ``done`` holds ScaleRecord dicts and gain sets of a previous,
     interrupted run (from the output file) to continue from."""
+    cset.require_bus_faults("sweep-load")
     cset.check_against(case)
     names = case.gain_names()
     lam0 = np.zeros(len(names)) if gains is None else np.asarray(gains, dtype=float)
