@@ -300,19 +300,19 @@ def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n):
 
 
 @njit(cache=True, error_model="numpy")
-def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, T_island, T_nisl, t_end,
+def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, T_island, T_nisl, t_end,
                  FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter, max_spread,
                  rec_t, rec_z, rec_idx, rec_s, sig_rows, rec_seg, nrec, stats, ang_idx, zc_n, zc_hits):
     """The whole run in one compiled call: steps from (t, topology segment ``seg``) to
     t_end through the event instants t_ev; after event k the topology is T_*[k + 1]
-    (Y values, dead buses, loads, monitored-branch status, unit status, reference offsets,
+    (Y values, dead buses, loads, monitored-branch status and two-ports, unit status, reference offsets,
     islands: prepared by the caller, see engine/simulation.py). Returns (code, t, seg, nrec):
     0 done, 1 loss of synchronism, 2 Newton failed, 3 record buffer full (grow it and call
     again with the returned t and seg), 4 the algebraic jump after an event failed."""
     K = t_ev.shape[0]
     u_alive, sig0 = UN[6], UN[8]
     y_val, dead, ld_ip, ld_iq, ld_sp, ld_sq = NET[2], NET[3], NET[4], NET[5], NET[6], NET[7]
-    m_on = MON[7]
+    m_yaa, m_yab, m_on = MON[3], MON[4], MON[7]
     sig = UN[7]
     cap = rec_t.shape[0]
     while True:
@@ -338,6 +338,8 @@ def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, 
         _copy(ld_sp, T_loads[seg, 2])
         _copy(ld_sq, T_loads[seg, 3])
         _copy(m_on, T_mon[seg])
+        _copy(m_yaa, T_myaa[seg])
+        _copy(m_yab, T_myab[seg])
         _copy(u_alive, T_alive[seg])
         for r in range(sig0.shape[0]):
             _copy(sig0[r], T_sig0[seg, r])
