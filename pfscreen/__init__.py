@@ -11,11 +11,7 @@ __version__ = "0.1.0"
 import os as _os
 
 
-def _numba_cache_dir() -> str:
-    """A cache directory for the compiled kernels, keyed by a hash of the package
-    sources: numba checks only a function's own file, so a kernel calling into an edited
-    module could otherwise run stale code. Beside the package where it is writable,
-    else per user (compiling takes ~20 s, so every process must find the cache)."""
+def _sources_hash() -> str:
     import hashlib
     here = _os.path.dirname(_os.path.abspath(__file__))
     h = hashlib.sha1(__version__.encode())
@@ -26,9 +22,27 @@ def _numba_cache_dir() -> str:
     for p in sorted(srcs):
         with open(p, "rb") as f:
             h.update(_os.path.relpath(p, here).encode() + f.read())
+    return h.hexdigest()[:16]
+
+
+_SOURCES = _sources_hash()
+
+
+def source_digest() -> str:
+    """A hash of the version and of every source file of this pfscreen: two processes
+    with the same digest compute the same numbers (a Dask worker is checked for it)."""
+    return _SOURCES
+
+
+def _numba_cache_dir() -> str:
+    """A cache directory for the compiled kernels, keyed by a hash of the package
+    sources: numba checks only a function's own file, so a kernel calling into an edited
+    module could otherwise run stale code. Beside the package where it is writable,
+    else per user (compiling takes ~20 s, so every process must find the cache)."""
+    here = _os.path.dirname(_os.path.abspath(__file__))
     base = _os.path.join(here, "__pycache__") if _os.access(here, _os.W_OK) else \
         _os.path.join(_os.path.expanduser("~"), ".cache", "pfscreen")
-    return _os.path.join(base, f"numba-{h.hexdigest()[:16]}")
+    return _os.path.join(base, f"numba-{_SOURCES}")
 
 
 if "NUMBA_CACHE_DIR" not in _os.environ:

@@ -32,3 +32,8 @@ class PowerFlowError(Exception):
 
 class OutputError(Exception):
     """An output file cannot be written (exists, locked by another run, ...). Exit code 2."""
+
+
+class ClusterError(Exception):
+    """The Dask cluster cannot run the study (its workers lack this pfscreen, the
+    scheduler went away). The CLI prints the message and exits with code 1."""

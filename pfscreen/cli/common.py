@@ -18,7 +18,7 @@ import sys
 import click
 
 from pfscreen import limits
-from pfscreen.errors import InputError, OutputError, PowerFlowError
+from pfscreen.errors import ClusterError, InputError, OutputError, PowerFlowError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_VIOLATION, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 INTERRUPTED_MSG = "pfscreen: interrupted; finished results are in the output file"
@@ -43,6 +43,8 @@ def guarded(fn):
             _fail(str(exc), EXIT_INPUT)
         except PowerFlowError as exc:
             _fail(f"no power-flow solution: {exc}", EXIT_INPUT)
+        except ClusterError as exc:
+            _fail(f"Dask cluster: {exc}", EXIT_INTERNAL)
         except KeyboardInterrupt:
             click.echo(INTERRUPTED_MSG, err=True)
             sys.exit(EXIT_INTERRUPTED)
@@ -178,6 +180,34 @@ def common_case_options(fn):
     for o in reversed(opts):
         fn = o(fn)
     return fn
+
+
+def executor_options(fn):
+    """``--executor local|dask`` and ``--scheduler ADDRESS`` for a command that runs many
+    simulations; the command receives ``executor`` (an ExecutorSpec), checked against
+    its ``jobs``. Apply below ``@guarded``."""
+    @functools.wraps(fn)
+    def wrapper(*a, executor=None, scheduler=None, **kw):
+        kw["executor"] = executor_spec(executor, scheduler, kw.get("jobs"))
+        return fn(*a, **kw)
+    wrapper = click.option("--scheduler", metavar="ADDRESS", default=None,
+                           help="Address of a running Dask scheduler (tcp://HOST:8786); implies --executor dask. "
+                                "Without it, --executor dask starts a local cluster of -j workers.")(wrapper)
+    return click.option("--executor", type=click.Choice(["local", "dask"]), default=None,
+                        help="Run the simulations in the local process pool (default) or on a Dask cluster "
+                             "(pip install 'pfscreen[dask]'; docs/cluster.md).")(wrapper)
+
+
+def executor_spec(executor, scheduler, jobs):
+    """The ExecutorSpec of ``--executor``/``--scheduler``; ``-j`` sizes the local pool or a
+    LocalCluster, not a cluster given by its address."""
+    from pfscreen.run.executor import ExecutorSpec
+    if executor is None:
+        executor = "dask" if scheduler is not None else "local"
+    if scheduler is not None and jobs is not None:
+        raise InputError("the workers of a running cluster are set where it is started; drop -j", None,
+                         "--scheduler")
+    return ExecutorSpec(executor, scheduler)
 
 
 def check_common(step, alpha, T, tau, m_bar, scale=None) -> None:

@@ -18,8 +18,8 @@ import numpy as np
 from pfscreen import __version__, limits
 from pfscreen.cli import render
 from pfscreen.cli.common import (EXIT_OK, EXIT_VIOLATION, Group, Progress, check_common, check_optimizer,
-                                 check_output, common_case_options, emit_json, guarded, install_signals,
-                                 metric_options, parse_bounds, prepare_case)
+                                 check_output, common_case_options, emit_json, executor_options, guarded,
+                                 install_signals, metric_options, parse_bounds, prepare_case)
 from pfscreen.errors import InputError
 
 
@@ -143,9 +143,10 @@ def _faults_and_case(case_name, faults_name, gains_file, scale, need_thresholds:
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 @common_case_options
 @guarded
+@executor_options
 def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresholds, calibrate_fraction,
            write_faults, save_trajectories, output, overwrite, resume, quiet, gains_file, scale, step,
-           alpha, T, tau, m_bar, as_json):
+           alpha, T, tau, m_bar, as_json, executor):
     """Screen every contingency of FAULTS: penalties, margins, P_sys (exit 3 if any margin is violated)."""
     from pfscreen.io.contingencies import write_contingencies
     from pfscreen.engine.integrator import Options
@@ -193,7 +194,7 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
                          calibrate=calibrate_thresholds, calibrate_fraction=calibrate_fraction,
                          keep_trajectories=save_trajectories, done=done,
                          on_result=ScreenRecorder(rf, cset, save_trajectories, prog.advance),
-                         options=opts, metric=mopts)
+                         options=opts, metric=mopts, executor=executor)
         if rf is not None:
             write_screen(rf, res)
             rf.finish()
@@ -237,8 +238,9 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
 @click.option("-q", "--quiet", is_flag=True, help="No progress display.")
 @common_case_options
 @guarded
+@executor_options
 def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, max_simulations, fd_step,
-             output, gains_out, overwrite, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json):
+             output, gains_out, overwrite, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json, executor):
     """Optimize the power-flow feedback gains until P_sys = 0 (exit 3 if not reached)."""
     from pfscreen.io.gains import write_gains
     from pfscreen.engine.system import System
@@ -302,7 +304,7 @@ def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, m
             with rf.guard():
                 write_gains_group(rf.h5, names, lam0)
         res = run_opt(case, cset, gains=lam0, jobs=jobs, opts=oo, on_iteration=on_iter, on_event=on_event,
-                      options=Options(h=step), metric=mopts)
+                      options=Options(h=step), metric=mopts, executor=executor)
         if rf is not None:
             from pfscreen.store.studies import write_optimize
             write_optimize(rf, res, cset, names, lam0)
@@ -348,8 +350,9 @@ def _load_faults(faults_name, case, hint=" (calibrate them with screen --calibra
 @click.option("-q", "--quiet", is_flag=True)
 @common_case_options
 @guarded
+@executor_options
 def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_iterations, max_simulations, output,
-               overwrite, resume, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json):
+               overwrite, resume, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json, executor):
     """Grow the load and re-optimize the gains whenever a margin is hit (the paper's Fig. 7)."""
     from pfscreen.engine.integrator import Options
     from pfscreen.store.studies import SweepRecorder, sweep_file, write_sweep
@@ -390,7 +393,7 @@ def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_ite
         on_scale = SweepRecorder(rf, lambda rec: prog.advance(
             label=f"scale {rec.scale:g}: set {rec.active_set}" + (" (re-optimized)" if rec.optimized else "")))
         res = sweep(case, cset, svals, gains=lam0, jobs=jobs, opts=oo, done=done, on_scale=on_scale,
-                    options=Options(h=step), metric=mopts)
+                    options=Options(h=step), metric=mopts, executor=executor)
         if rf is not None:
             write_sweep(rf, res, names)
             rf.finish()

@@ -28,6 +28,7 @@ import signal
 import sys
 import threading
 from collections import deque
+from contextlib import contextmanager
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Callable
@@ -83,12 +84,30 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
+def worker_state(case, options, metric) -> dict:
+    """What a worker keeps for one case: the case, its options and one Simulator per
+    load scale (built on first use)."""
+    return {"case": case, "options": options, "metric": metric, "sims": {}}
+
+
+@contextmanager
+def using_state(state: dict):
+    """Run tasks against ``state`` (a :func:`worker_state`) instead of this process's
+    pool state: an executor whose workers serve several cases binds one per batch."""
+    global _W
+    old, _W = _W, state
+    try:
+        yield
+    finally:
+        _W = old
+
+
 def _init_worker(case, options, metric, ignore_sigint=True):
     if ignore_sigint:
         signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent handles Ctrl-C
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _W.clear()
-    _W.update(case=case, options=options, metric=metric, sims={})
+    _W.update(worker_state(case, options, metric))
     # a fork inherits the parent's warm-up Simulator for this very case: reuse it
     pre = _PREBUILT.get(id(case))
     if pre is not None and pre.case is case and pre.options == options and pre.metric_options == metric:
@@ -213,19 +232,51 @@ _KERNELS_LOADED = False
 _PREBUILT: dict = {}     # id(case) -> Simulator built in the parent, inherited by forks
 
 
+def warm_kernels(case) -> None:
+    """Load (compiling and caching them where numba's cache lacks them) every compiled
+    kernel a task on ``case`` uses, by a short fault that touches them all (events,
+    outputs). Processes sharing a cache directory take turns (a lock file in it), so
+    the cache is written by one process while the others wait and then only read it.
+    Raises what the case raises (no power flow, ...)."""
+    from pfscreen.studies.simulate import Fault, Simulator
+    with _cache_lock():
+        Simulator(case).run(Fault(case.buses[0].key, 0.01), t_end=case.fault_time + 0.03, keep=True)
+
+
+@contextmanager
+def _cache_lock():
+    """An exclusive lock on numba's cache directory (none where it cannot be made)."""
+    fd = None
+    try:
+        import fcntl
+        d = os.environ.get("NUMBA_CACHE_DIR") or ""
+        if d:
+            os.makedirs(d, exist_ok=True)
+            fd = os.open(os.path.join(d, ".pfscreen-warm.lock"), os.O_CREAT | os.O_RDWR | os.O_CLOEXEC, 0o644)
+            fcntl.flock(fd, fcntl.LOCK_EX)
+    except (OSError, ImportError):
+        if fd is not None:
+            os.close(fd)
+        fd = None
+    try:
+        yield
+    finally:
+        if fd is not None:
+            os.close(fd)          # closing releases the lock
+
+
 def _load_kernels(case, options, metric) -> None:
     """Load the compiled kernels in the parent once, so forked workers inherit them
     instead of each spending ~0.2 s loading them from numba's cache; and build the
     case's Simulator here, so the workers inherit that too."""
     global _KERNELS_LOADED
-    from pfscreen.studies.simulate import Fault, Simulator
+    from pfscreen.studies.simulate import Simulator
     try:
         if id(case) not in _PREBUILT:
             _PREBUILT.clear()
             _PREBUILT[id(case)] = Simulator(case, options, metric)
         if not _KERNELS_LOADED:
-            # a short fault touches every kernel entry a task uses (events, outputs)
-            Simulator(case).run(Fault(case.buses[0].key, 0.01), t_end=case.fault_time + 0.03, keep=True)
+            warm_kernels(case)
             _KERNELS_LOADED = True
     except Exception:  # noqa: BLE001 - only a warm-up; the workers report real errors
         _PREBUILT.pop(id(case), None)

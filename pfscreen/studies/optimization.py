@@ -40,7 +40,8 @@ from scipy.optimize import BFGS, Bounds, minimize
 from pfscreen import limits
 from pfscreen.case import Case
 from pfscreen.io.contingencies import ContingencySet
-from pfscreen.run.pool import Pool, sim_task
+from pfscreen.run.executor import Executor, ExecutorSpec, open_executor
+from pfscreen.run.pool import sim_task
 from pfscreen.studies.metrics import p_sys as system_penalty
 from pfscreen.studies.metrics import penalty_of, run_status
 
@@ -90,7 +91,7 @@ class OptimizeResult:
 class Optimizer:
     """Runs the optimization against one case and contingency set on a pool."""
 
-    def __init__(self, case: Case, cset: ContingencySet, pool: Pool, opts: OptimizeOptions | None = None,
+    def __init__(self, case: Case, cset: ContingencySet, pool: Executor, opts: OptimizeOptions | None = None,
                  on_iteration: Callable[[dict], None] | None = None,
                  on_event: Callable[[dict], None] | None = None):
         cset.check_against(case)
@@ -276,12 +277,13 @@ class _Budget(Exception):
     pass
 
 
-def optimize(case: Case, cset: ContingencySet, *, gains=None, jobs: int | None = None, pool: Pool | None = None,
+def optimize(case: Case, cset: ContingencySet, *, gains=None, jobs: int | None = None, pool: Executor | None = None,
              opts: OptimizeOptions | None = None, on_iteration=None, on_event=None, options=None,
-             metric=None) -> OptimizeResult:
-    """Optimize the power-flow feedback gains of ``case`` for ``cset`` (see module doc)."""
+             metric=None, executor: ExecutorSpec | str | None = None) -> OptimizeResult:
+    """Optimize the power-flow feedback gains of ``case`` for ``cset`` (see module doc),
+    on ``pool`` or an executor opened for the call (``executor``, ``jobs``: as ``screen``)."""
     own = pool is None
-    pool = pool or Pool(case, options, metric, jobs)
+    pool = pool or open_executor(case, options, metric, jobs, executor)
     limits.check_case(case, pool.metric, pool.options.h, max([c.duration for c in cset] + [CCT_MAX]))
     if own:
         pool.__enter__()

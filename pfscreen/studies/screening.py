@@ -32,7 +32,8 @@ from pfscreen import limits
 from pfscreen.case import Case
 from pfscreen.errors import InputError
 from pfscreen.io.contingencies import ContingencySet
-from pfscreen.run.pool import Pool, sim_task
+from pfscreen.run.executor import Executor, ExecutorSpec, open_executor
+from pfscreen.run.pool import sim_task
 from pfscreen.studies.metrics import CONTINGENCY_STATUSES as STATUSES
 from pfscreen.studies.metrics import classify, p_sys
 
@@ -133,11 +134,16 @@ def check_screen_options(case: Case, cset: ContingencySet, metric, options, *, c
     limits.check_case(case, metric, getattr(options, "h", None), longest)
 
 
-def screen(case: Case, cset: ContingencySet, *, gains=None, jobs: int | None = None, pool: Pool | None = None,
+def screen(case: Case, cset: ContingencySet, *, gains=None, jobs: int | None = None, pool: Executor | None = None,
            cct: bool = False, cct_tol: float = 1e-3, cct_max: float = CCT_MAX, scan: np.ndarray | None = None,
            calibrate: bool = False, calibrate_fraction: float = 0.9, keep_trajectories: str = "none",
-           done: dict | None = None, on_result: Callable | None = None, options=None, metric=None) -> ScreenResult:
+           done: dict | None = None, on_result: Callable | None = None, options=None, metric=None,
+           executor: ExecutorSpec | str | None = None) -> ScreenResult:
     """Screen every contingency of ``cset`` on ``case``.
+
+    Simulations run on ``pool`` (an open executor) or on one opened for the call:
+    ``executor`` local (default, ``jobs`` processes) or dask (an ExecutorSpec with the
+    scheduler; see :mod:`pfscreen.run.executor`).
 
     ``done`` maps work keys (("base", i), ("cct", i), ("cal", i), ("scan", i, k)) to
     results already computed (for --resume); ``on_result(key, result)`` is called as
@@ -153,7 +159,7 @@ def screen(case: Case, cset: ContingencySet, *, gains=None, jobs: int | None = N
     lam = np.zeros(0) if gains is None else np.asarray(gains, dtype=float)
     done = dict(done or {})
     own = pool is None
-    pool = pool or Pool(case, options, m, jobs)
+    pool = pool or open_executor(case, options, m, jobs, executor)
     check_screen_options(case, cset, m, pool.options, cct_tol=cct_tol, calibrate_fraction=calibrate_fraction,
                          scan=scan, cct_max=cct_max)
     results = [ContingencyResult(c.name, c.bus, c.duration, c.threshold if c.threshold is not None else math.nan)

@@ -25,7 +25,8 @@ from pfscreen.io.contingencies import ContingencySet
 from pfscreen.engine.system import System
 from pfscreen.errors import InputError, PowerFlowError
 from pfscreen import limits
-from pfscreen.run.pool import Pool, sim_task
+from pfscreen.run.executor import Executor, ExecutorSpec, open_executor
+from pfscreen.run.pool import sim_task
 from pfscreen.studies.metrics import p_sys as system_penalty
 from pfscreen.studies.metrics import penalty_of, run_status
 from pfscreen.studies.optimization import OptimizeOptions, Optimizer
@@ -96,11 +97,12 @@ class SweepResult:
 
 
 def sweep(case: Case, cset: ContingencySet, scales, *, gains=None, jobs: int | None = None,
-          pool: Pool | None = None, opts: OptimizeOptions | None = None, done: list[dict] | None = None,
+          pool: Executor | None = None, opts: OptimizeOptions | None = None, done: list[dict] | None = None,
           on_scale: Callable[[ScaleRecord, list], None] | None = None, on_event=None,
-          options=None, metric=None) -> SweepResult:
+          options=None, metric=None, executor: ExecutorSpec | str | None = None) -> SweepResult:
     """Run the load sweep. ``done`` holds ScaleRecord dicts and gain sets of a previous,
-    interrupted run (from the output file) to continue from."""
+    interrupted run (from the output file) to continue from. Simulations run on ``pool``
+    or an executor opened for the call (``executor``, ``jobs``: as ``screen``)."""
     cset.check_against(case)
     names = case.gain_names()
     lam0 = np.zeros(len(names)) if gains is None else np.asarray(gains, dtype=float)
@@ -117,7 +119,7 @@ def sweep(case: Case, cset: ContingencySet, scales, *, gains=None, jobs: int | N
         found_at = [gs["found_at"] for gs in done["gain_sets"]]
         sims = int(sum(r.simulations for r in records))
     own = pool is None
-    pool = pool or Pool(case, options, metric, jobs)
+    pool = pool or open_executor(case, options, metric, jobs, executor)
     limits.check_case(case, pool.metric, pool.options.h, max([c.duration for c in cset] + [2.0]))
     stopped = ""
     try:
