@@ -52,6 +52,7 @@ import threading
 import time
 import uuid
 from collections import deque
+from contextlib import contextmanager
 from typing import Callable
 
 from pfscreen.errors import ClusterError, InputError
@@ -75,15 +76,6 @@ def _distributed():
 # ---------------------------------------------------------------------------------
 # worker side
 
-def _ignore_interrupts() -> None:
-    """A worker leaves Ctrl-C to the client (a LocalCluster's workers share its
-    terminal's process group) and is stopped by its nanny, not by a traceback."""
-    try:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-    except (ValueError, OSError):       # not the main thread: nothing to do
-        pass
-
-
 try:
     from distributed.diagnostics.plugin import WorkerPlugin as _WorkerPlugin
 except ImportError:          # without Dask this module only reports that it is missing
@@ -98,7 +90,6 @@ class CasePlugin(_WorkerPlugin):
         self.case, self.options, self.metric, self.digest = case, options, metric, digest
 
     def setup(self, worker=None):
-        _ignore_interrupts()
         import pfscreen
         if self.digest != pfscreen.source_digest():
             raise RuntimeError(f"pfscreen on this worker ({pfscreen.__version__}, sources "
@@ -168,8 +159,10 @@ class DaskExecutor:
 
     def _start(self) -> None:
         distributed = _distributed()
-        if not os.environ.get("PFSCREEN_DEBUG"):
-            logging.getLogger("distributed").setLevel(logging.ERROR)
+        quiet = not os.environ.get("PFSCREEN_DEBUG")
+        if quiet:
+            # worker deaths and KilledWorker are reported as pfscreen results, not as log lines
+            logging.getLogger("distributed").setLevel(logging.CRITICAL)
         try:
             # the cache is written here first, so no two workers of this machine compile at once
             _pool.warm_kernels(self.case)
@@ -177,14 +170,16 @@ class DaskExecutor:
             pass
         if self.scheduler is None:
             opts = dict(n_workers=self.jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        dashboard_address=None, silence_logs=logging.ERROR if not os.environ.get("PFSCREEN_DEBUG")
-                        else logging.WARNING)
+                        dashboard_address=None,
+                        silence_logs=logging.CRITICAL if quiet else logging.WARNING)
             opts.update(self.cluster_options)
-            self.cluster = distributed.LocalCluster(**opts)
-            self.client = distributed.Client(self.cluster)
+            with _sigint_blocked():
+                self.cluster = distributed.LocalCluster(**opts)
+                self.client = distributed.Client(self.cluster)
         else:
             try:
-                self.client = distributed.Client(self.scheduler, timeout=CONNECT_TIMEOUT_S)
+                with _sigint_blocked():
+                    self.client = distributed.Client(self.scheduler, timeout=CONNECT_TIMEOUT_S)
             except (OSError, TimeoutError, ValueError) as exc:
                 raise InputError(f"cannot reach the Dask scheduler at {self.scheduler}: {exc}", None,
                                  "--scheduler") from None
@@ -206,6 +201,9 @@ class DaskExecutor:
                 client.unregister_worker_plugin(self.name)
             except Exception:  # noqa: BLE001 - a lost scheduler: nothing left to clean
                 pass
+        if kill and not os.environ.get("PFSCREEN_DEBUG"):
+            # comms cut mid-message leave futures whose errors asyncio would print at exit
+            logging.getLogger("asyncio").setLevel(logging.CRITICAL)
         if kill and cluster is not None:
             _kill_workers(cluster)
         for obj in (client, cluster):
@@ -323,6 +321,34 @@ class DaskExecutor:
             return False, ("killed", f"the worker process died running this contingency "
                                      f"({exc.allowed_failures + 1} Dask workers lost)")
         return False, ("error", f"{type(exc).__name__}: {exc}")
+
+
+@contextmanager
+def _sigint_blocked():
+    """SIGINT blocked in this thread while Dask starts its threads: they, and the worker
+    processes they spawn (now and when a worker is restarted), inherit the mask, so a
+    Ctrl-C to the terminal's process group reaches the client's main thread only (which
+    then shuts the cluster down) and no worker prints a KeyboardInterrupt. An interrupt
+    meanwhile stays pending and is raised when the block ends."""
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    try:
+        # started later from Dask's thread, multiprocessing's resource tracker would
+        # unblock SIGINT there (it blocks and unblocks it around its own start)
+        # and it warns of the cluster's queues when the run is interrupted (it removes them)
+        import sys
+        from multiprocessing import resource_tracker
+        if "ignore:resource_tracker:UserWarning" not in sys.warnoptions:
+            sys.warnoptions.append("ignore:resource_tracker:UserWarning")
+        resource_tracker.ensure_running()
+    except Exception:  # noqa: BLE001 - then Dask starts it
+        pass
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 def _kill_workers(cluster) -> None:
