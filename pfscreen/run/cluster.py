@@ -60,7 +60,6 @@ from pfscreen.run import pool as _pool
 
 TARGET_BATCH_S = 0.25     # s of work per batch once task times are known
 MAX_BATCH = 64            # tasks per batch at most
-CONNECT_TIMEOUT_S = 30.0  # for a scheduler given by its address
 
 _STATES: dict = {}        # worker side: plugin name -> {"w": worker state, "lock": Lock}
 
@@ -163,14 +162,10 @@ class DaskExecutor:
         if quiet:
             # worker deaths and KilledWorker are reported as pfscreen results, not as log lines
             logging.getLogger("distributed").setLevel(logging.CRITICAL)
-        try:
-            # the cache is written here first, so no two workers of this machine compile at once
-            _pool.warm_kernels(self.case)
-        except Exception:  # noqa: BLE001 - the workers report what is wrong with the case
-            pass
         if self.scheduler is None:
+            # the scheduler's HTTP routes on a free loopback port (a fixed one may be taken)
             opts = dict(n_workers=self.jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        dashboard_address=None,
+                        dashboard_address="127.0.0.1:0",
                         silence_logs=logging.CRITICAL if quiet else logging.WARNING)
             opts.update(self.cluster_options)
             with _sigint_blocked():
@@ -179,13 +174,23 @@ class DaskExecutor:
         else:
             try:
                 with _sigint_blocked():
-                    self.client = distributed.Client(self.scheduler, timeout=CONNECT_TIMEOUT_S)
+                    # Dask's distributed.comm.timeouts.connect (30 s) bounds the wait
+                    self.client = distributed.Client(self.scheduler)
             except (OSError, TimeoutError, ValueError) as exc:
                 raise InputError(f"cannot reach the Dask scheduler at {self.scheduler}: {exc}", None,
                                  "--scheduler") from None
+        try:
+            # numba's cache is written here first (where the workers share this disk, they
+            # then only read it) before any worker warms up
+            _pool.warm_kernels(self.case)
+        except Exception:  # noqa: BLE001 - the workers report what is wrong with the case
+            pass
         import pfscreen
         plugin = CasePlugin(self.name, self.case, self.options, self.metric, pfscreen.source_digest())
-        replies = self.client.register_plugin(plugin, name=self.name) or {}
+        try:
+            replies = self.client.register_plugin(plugin, name=self.name) or {}
+        except Exception as exc:  # noqa: BLE001 - a worker's setup raised (recent Dask raises it here)
+            raise ClusterError(f"a Dask worker cannot run this study: {exc}") from None
         bad = {w: r for w, r in replies.items() if isinstance(r, dict) and r.get("status") != "OK"}
         if bad:
             w, r = next(iter(bad.items()))
