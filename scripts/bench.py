@@ -46,6 +46,22 @@ sweep_s, sweep_simulations_per_s: the paper's whole load sweep (ieee11, faults 4
 0.24 s, 18 scales 0.5:1.35:0.05, every re-optimization) on 2 workers, with the pool
 utilization during it and the sweep's result (largest scales with λ = 0 and adaptive).
 
+dask_*: the Dask executor (--executor dask) against the local pool, both with 2 workers
+(a LocalCluster of 2 single-threaded processes; needs pip install '.[dask]'), rounds
+alternating local, dask, CPU probe. Small tasks: ieee11 fault simulations (the 6 faults
+of ieee11-faults at --dask-copies durations). Per executor: the total wall time of a
+fresh executor running the list (start-up included: the pool's fork and kernel loading,
+the cluster's start, the plugin and the workers' warm-up) and, on the started executor,
+the wall time of the same list again; overhead_ms_per_task = (wall · 2 - summed task
+time in the workers) / tasks on that second run: what the executor costs per task
+beyond the simulation (scheduling, transfer, idle workers at the end of the list).
+dask_batch_overhead_ms: the same on the Dask executor for fixed batch sizes (tasks per
+Dask task) and for the adaptive choice ("auto"). Large tasks: bus faults on ACTIVSg2000
+(/work/shared/cases/psse/activsg2000, read with read_psse(..., unsupported="drop") and
+init_limits "extend"; --large-tasks buses, 0.1 s), each a fresh executor, start-up
+included; dask_large_total_ratio = dask / local total time (target <= 1.1). The
+section's cpu_probe_speedup is measured in its own rounds.
+
 other_load_cpus: CPUs' worth of other work on the machine (other processes, the
 hypervisor's steal time): sampled for 1 s before starting ("start"), and during every
 screening and probe measurement as the CPU time /proc/stat counts minus what this script
@@ -346,6 +362,161 @@ def bench_sweep(repeats: int) -> dict:
 
 
 # ---------------------------------------------------------------------------------
+# the Dask executor against the local pool
+
+LARGE_CASE = "/work/shared/cases/psse/activsg2000"
+
+
+def _executor(case, kind: str, batch_size=None):
+    if kind == "local":
+        from pfscreen.run.pool import Pool
+        return Pool(case, jobs=2)
+    from pfscreen.run.cluster import DaskExecutor
+    return DaskExecutor(case, jobs=2, batch_size=batch_size)
+
+
+def _overhead_ms(ex, tasks, workers: int = 2) -> tuple[float, float, list]:
+    """Wall time of ``tasks`` on a started executor and the executor's cost per task (ms)."""
+    busy0 = ex.busy_s
+    with OtherLoad():
+        t0 = time.perf_counter()
+        out = ex.map(tasks)
+        wall = time.perf_counter() - t0
+    busy = ex.busy_s - busy0
+    return wall, (wall * workers - busy) / len(tasks) * 1e3, out
+
+
+def _fresh(case, kind: str, tasks) -> tuple[float, float, list]:
+    """(total wall time of a fresh executor running ``tasks``, its start-up part, results)."""
+    with OtherLoad():
+        t0 = time.perf_counter()
+        ex = _executor(case, kind)
+        ex.__enter__()
+        t_start = time.perf_counter() - t0
+        try:
+            out = ex.map(tasks)
+            total = time.perf_counter() - t0
+        finally:
+            if kind == "local":
+                _close(ex)
+            else:
+                ex.close()
+    return total, t_start, out
+
+
+def _penalties(out) -> list:
+    bad = [r for r in out if r.get("status") == "failed"]
+    if bad:
+        raise RuntimeError(f"{len(bad)} tasks failed, e.g. {bad[0].get('message')}")
+    return [r.get("penalty") for r in out]
+
+
+def load_large_case():
+    from pfscreen.io.psse import read_psse
+    raw = os.path.join(LARGE_CASE, "ACTIVSg2000.RAW")
+    dyr = os.path.join(LARGE_CASE, "ACTIVSg2000_dynamics.dyr")
+    case, _ = read_psse(raw, dyr, unsupported="drop")
+    return case.with_init_limits("extend")
+
+
+def bench_dask(repeats: int, copies: int, large_tasks: int, large_repeats: int, probe_s: float) -> dict:
+    """The Dask executor against the local pool (see the module doc)."""
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise RuntimeError("Dask is not installed (pip install '.[dask]')") from None
+    from pfscreen import load_case
+    from pfscreen.io.contingencies import load_contingencies
+    from pfscreen.run.pool import sim_task
+    case = load_case(CASE)
+    lam = [0.0] * len(case.gain_names())
+    base = load_contingencies(FAULTS)
+    tasks = [sim_task(case.scale, c.bus, c.duration * (0.5 + 0.5 * k / max(1, copies - 1)), c.x, lam)
+             for k in range(copies) for c in base]
+    probe_n = calibrate_probe(probe_s)
+    ctx = mp.get_context()
+    out: dict = {"dask_small_tasks": len(tasks)}
+    totals = {"local": [], "dask": []}
+    starts = {"local": [], "dask": []}
+    walls = {"local": [], "dask": []}
+    over = {"local": [], "dask": []}
+    batch = {}
+    speedups = []
+    ref = None
+    for r in range(repeats):
+        for kind in ("local", "dask"):
+            total, t_start, res = _fresh(case, kind, tasks)
+            totals[kind].append(total)
+            starts[kind].append(t_start)
+            ex = _executor(case, kind)
+            with ex:
+                ex.map(tasks[:4])                                # started, workers warm
+                wall, ov, res2 = _overhead_ms(ex, tasks)
+                walls[kind].append(wall)
+                over[kind].append(ov)
+                if kind == "dask" and r == 0:
+                    for b in (1, 4, 16, None):
+                        ex.batch_size = b
+                        batch[str(b or "auto")] = round(_overhead_ms(ex, tasks)[1], 3)
+                    ex.batch_size = None
+            p = _penalties(res) + _penalties(res2)
+            if ref is None:
+                ref = p
+            elif p != ref:
+                raise RuntimeError(f"{kind}: penalties differ from the first run's")
+        t1, t2 = _run_probe(ctx, probe_n, 1), _run_probe(ctx, probe_n, 2)
+        speedups.append(2.0 * t1 / t2)
+    med = statistics.median
+    for kind in ("local", "dask"):
+        out[f"dask_small_{kind}_total_s"] = med(totals[kind])
+        out[f"dask_small_{kind}_startup_s"] = med(starts[kind])
+        out[f"dask_small_{kind}_wall_s"] = med(walls[kind])
+        out[f"dask_small_{kind}_overhead_ms_per_task"] = med(over[kind])
+    out["dask_small_wall_ratio"] = out["dask_small_dask_wall_s"] / out["dask_small_local_wall_s"]
+    out["dask_small_total_ratio"] = out["dask_small_dask_total_s"] / out["dask_small_local_total_s"]
+    out["dask_batch_overhead_ms"] = batch
+    out["dask_cpu_probe_speedup"] = med(speedups)
+    if large_tasks > 0:
+        out.update(bench_dask_large(large_tasks, large_repeats, ctx, probe_n))
+    return out
+
+
+def bench_dask_large(n: int, repeats: int, ctx, probe_n: int) -> dict:
+    from pfscreen.run.pool import sim_task
+    case = load_large_case()
+    lam = [0.0] * len(case.gain_names())
+    # buses spread over the case, one 0.1 s fault each
+    step = max(1, len(case.buses) // n)
+    tasks = [sim_task(case.scale, case.buses[k * step].key, 0.1, None, lam) for k in range(n)]
+    totals = {"local": [], "dask": []}
+    starts = {"local": [], "dask": []}
+    busy = []
+    speedups = []
+    ref = None
+    for _ in range(repeats):
+        for kind in ("local", "dask"):
+            total, t_start, res = _fresh(case, kind, tasks)
+            totals[kind].append(total)
+            starts[kind].append(t_start)
+            p = _penalties(res)
+            if ref is None:
+                ref = p
+            elif p != ref:
+                raise RuntimeError(f"ACTIVSg2000 {kind}: penalties differ from the first run's")
+            busy.append(sum(r.get("task_s", 0.0) for r in res) / n)
+        t1, t2 = _run_probe(ctx, probe_n, 1), _run_probe(ctx, probe_n, 2)
+        speedups.append(2.0 * t1 / t2)
+    med = statistics.median
+    out = {"dask_large_tasks": n, "dask_large_task_s": med(busy)}
+    for kind in ("local", "dask"):
+        out[f"dask_large_{kind}_total_s"] = med(totals[kind])
+        out[f"dask_large_{kind}_startup_s"] = med(starts[kind])
+    out["dask_large_total_ratio"] = out["dask_large_dask_total_s"] / out["dask_large_local_total_s"]
+    out["dask_large_cpu_probe_speedup"] = med(speedups)
+    return out
+
+
+# ---------------------------------------------------------------------------------
 # CPU probe: what two processes can gain on this machine
 
 def _probe_loop(n: int) -> float:
@@ -418,6 +589,12 @@ def main() -> int:
     ap.add_argument("--pool-repeats", type=int, default=None,
                     help="repeats of each screening measurement (5; quick 3)")
     ap.add_argument("--copies", type=int, default=4, help="copies of the 6 ieee11 faults to screen (4)")
+    ap.add_argument("--only", default=None, metavar="SECTIONS",
+                    help="comma-separated sections to run: simulate, pool, cct, optimize, sweep, dask (default all)")
+    ap.add_argument("--dask-copies", type=int, default=40,
+                    help="durations of each ieee11 fault in the Dask small-task list (40: 240 tasks)")
+    ap.add_argument("--large-tasks", type=int, default=16,
+                    help="ACTIVSg2000 bus faults in the Dask large-task list (16; 0 skips it)")
     a = ap.parse_args()
     rep = a.repeats if a.repeats is not None else (5 if a.quick else 21)
     prep = a.pool_repeats if a.pool_repeats is not None else (3 if a.quick else 5)
@@ -438,7 +615,16 @@ def main() -> int:
         ("optimize", lambda: bench_optimize(cct_rep), ("optimize_s", "optimize_simulations")),
         ("sweep", lambda: bench_sweep(1 if a.quick else 3), ("sweep_s", "sweep_simulations_per_s")),
         ("simulate", lambda: bench_simulate(rep), ("simulate_ms", "steps", "us_per_step")),
+        ("dask", lambda: bench_dask(prep, a.dask_copies, a.large_tasks, 1 if a.quick else 3,
+                                    0.5 if a.quick else 1.0),
+         ("dask_small_overhead_ms_per_task", "dask_large_total_ratio")),
     ]
+    if a.only:
+        wanted = {w.strip() for w in a.only.split(",")}
+        known = {"simulate", "pool", "cct", "optimize", "sweep", "dask"}
+        if not wanted <= known:
+            ap.error(f"unknown sections {', '.join(sorted(wanted - known))}")
+        sections = [sec for sec in sections if sec[0].split(" ")[0] in wanted]
     parts: dict = {}
     for name, fn, keys in sections:
         if not a.json:
@@ -450,8 +636,8 @@ def main() -> int:
             print(f"bench: {name} failed: {errors[name]}", file=sys.stderr)
             traceback.print_exc(file=sys.stderr)
             parts[name] = dict.fromkeys(keys)
-    for name in ("simulate", "pool + cpu probe", "cct", "optimize", "sweep"):     # report order
-        out.update(parts[name])
+    for name in ("simulate", "pool + cpu probe", "cct", "optimize", "sweep", "dask"):     # report order
+        out.update(parts.get(name, {}))
     ps, cs = out.get("pool_speedup"), out.get("cpu_probe_speedup")
     out["pool_efficiency"] = ps / cs if ps and cs else None
     out["cpus"] = mp.cpu_count()

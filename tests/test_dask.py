@@ -185,7 +185,7 @@ def test_interrupted_dask_run_resumes_with_local_pool(tmp_path, addr, cluster):
     try:
         states = lambda: list(__import__("pfscreen.run.cluster", fromlist=["_"])._STATES)  # noqa: E731
         proc.poll(lambda: not any(client.run(states).values()), timeout=10)
-        assert len(client.nthreads()) == 2
+        proc.poll(lambda: len(client.nthreads()) == 2, timeout=60)      # (an earlier test killed one)
     finally:
         client.close()
     r = cli("screen", *args, "-o", out, "--resume", "-j", "1")

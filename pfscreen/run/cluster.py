@@ -7,12 +7,12 @@ or starts a ``LocalCluster`` of ``jobs`` single-threaded worker processes, and t
 Case distribution and warm-up. The case, the integrator options and the metric travel
 once per worker, in a ``WorkerPlugin`` that the scheduler also hands to every worker
 that joins later (a replacement for a dead one, a new SLURM job). Its ``setup`` builds
-the worker's state (the case's Simulator, one per load scale on first use, exactly as
-a pool worker) and loads the compiled kernels, under a lock file in numba's cache
-directory: on a disk where the cache is missing the first worker compiles and writes
-it while the others wait, then they only read it. The client loads them first, so on
-this machine (a LocalCluster, or a cluster sharing the disk) the cache is written in
-one place before any worker starts. The plugin refuses a worker whose pfscreen sources
+the worker's state (the case's Simulator; other load scales on first use, exactly as a
+pool worker) and loads the compiled kernels with a short fault, holding a lock file in
+numba's cache directory: where the cache lacks them, the first worker compiles and
+writes them while the workers sharing that directory wait, and then only read them
+(docs/cluster.md: node-local or shared cache, warming it in advance). The client does
+not simulate, so it loads none. The plugin refuses a worker whose pfscreen sources
 differ from the client's (results would not be the same numbers).
 
 Batches. Tasks go out in batches (one Dask task runs several pfscreen tasks in order),
@@ -95,7 +95,7 @@ class CasePlugin(_WorkerPlugin):
                                f"{pfscreen.source_digest()}) is not the client's (sources {self.digest})")
         st = {"w": _pool.worker_state(self.case, self.options, self.metric), "lock": threading.Lock()}
         try:
-            _pool.warm_kernels(self.case)
+            _pool.warm_kernels(self.case, st["w"])
         except Exception:  # noqa: BLE001 - a case without solution: each task reports it
             pass
         _STATES[self.name] = st
@@ -179,12 +179,6 @@ class DaskExecutor:
             except (OSError, TimeoutError, ValueError) as exc:
                 raise InputError(f"cannot reach the Dask scheduler at {self.scheduler}: {exc}", None,
                                  "--scheduler") from None
-        try:
-            # numba's cache is written here first (where the workers share this disk, they
-            # then only read it) before any worker warms up
-            _pool.warm_kernels(self.case)
-        except Exception:  # noqa: BLE001 - the workers report what is wrong with the case
-            pass
         import pfscreen
         plugin = CasePlugin(self.name, self.case, self.options, self.metric, pfscreen.source_digest())
         try:

@@ -232,37 +232,82 @@ _KERNELS_LOADED = False
 _PREBUILT: dict = {}     # id(case) -> Simulator built in the parent, inherited by forks
 
 
-def warm_kernels(case) -> None:
+def warm_kernels(case, state: dict | None = None) -> None:
     """Load (compiling and caching them where numba's cache lacks them) every compiled
     kernel a task on ``case`` uses, by a short fault that touches them all (events,
-    outputs). Processes sharing a cache directory take turns (a lock file in it), so
-    the cache is written by one process while the others wait and then only read it.
-    Raises what the case raises (no power flow, ...)."""
+    outputs). ``state``: a :func:`worker_state` whose Simulator for the case's scale is
+    built and used for this (a worker's first task then finds it ready). Raises what the
+    case raises (no power flow, ...).
+
+    Processes sharing numba's cache directory never write it at once: the first to warm
+    a kind of case holds a lock file there while it compiles and writes, the others wait,
+    and it then notes the kind in the lock file; a kind noted there is warmed by any
+    number of processes at once (they only read the cache), so a hundred workers starting
+    on a warm cache do not queue."""
     from pfscreen.studies.simulate import Fault, Simulator
-    with _cache_lock():
-        Simulator(case).run(Fault(case.buses[0].key, 0.01), t_end=case.fault_time + 0.03, keep=True)
+
+    def warm():
+        if state is None:
+            sim = Simulator(case)
+        else:
+            with using_state(state):
+                sim = _simulator(case.scale)
+        sim.run(Fault(case.buses[0].key, 0.01), t_end=case.fault_time + 0.03, keep=True)
+
+    _with_cache_lock(_kernel_kind(case), warm)
 
 
-@contextmanager
-def _cache_lock():
-    """An exclusive lock on numba's cache directory (none where it cannot be made)."""
+def _kernel_kind(case) -> str:
+    """What decides which compiled kernels a case's tasks load: the device models, the
+    load model and the network size, with the numba and Python versions (numba keys its
+    cache entries on them)."""
+    import hashlib
+    import numba
+    models = sorted({d.model for g in case.generators
+                     for d in (g.machine, g.exciter, g.governor, g.stabilizer) if d is not None})
+    text = "|".join([numba.__version__, sys.version.split()[0], repr(getattr(case, "load_model", None)),
+                     str(len(case.buses)), *models])
+    return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+def _with_cache_lock(kind: str, fn) -> None:
+    """Run ``fn`` with the cache directory's lock file: shared where ``kind`` is noted in
+    it (the cache holds its kernels), else exclusive and then noted. Without a cache
+    directory, or where the lock cannot be made, ``fn`` runs unlocked."""
+    d = os.environ.get("NUMBA_CACHE_DIR") or ""
     fd = None
     try:
         import fcntl
-        d = os.environ.get("NUMBA_CACHE_DIR") or ""
         if d:
             os.makedirs(d, exist_ok=True)
             fd = os.open(os.path.join(d, ".pfscreen-warm.lock"), os.O_CREAT | os.O_RDWR | os.O_CLOEXEC, 0o644)
-            fcntl.flock(fd, fcntl.LOCK_EX)
     except (OSError, ImportError):
-        if fd is not None:
-            os.close(fd)
         fd = None
+    if fd is None:
+        fn()
+        return
+
+    def noted() -> bool:
+        os.lseek(fd, 0, os.SEEK_SET)
+        return kind in os.read(fd, 1 << 20).decode(errors="replace").split()
+
     try:
-        yield
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH)
+        except OSError:                         # a file system without locks
+            fn()
+            return
+        if not noted():
+            fcntl.flock(fd, fcntl.LOCK_EX)      # (releases the shared lock while it waits)
+            if not noted():
+                fn()
+                os.lseek(fd, 0, os.SEEK_END)
+                os.write(fd, (kind + "\n").encode())
+                return
+            fcntl.flock(fd, fcntl.LOCK_SH)      # a sibling has just warmed it
+        fn()
     finally:
-        if fd is not None:
-            os.close(fd)          # closing releases the lock
+        os.close(fd)                            # closing releases the lock
 
 
 def _load_kernels(case, options, metric) -> None:
