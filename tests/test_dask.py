@@ -75,6 +75,8 @@ def test_screen_bit_identical_to_local_pool(addr):
         assert ex.tasks_run == 6 + 6 + 6 * len(scan) and ex.crashes == 0
         assert ex.batches < ex.tasks_run                    # batched
     assert same(table(ref), table(got))
+    with DaskExecutor(case, scheduler=addr, batch_size=64) as ex:      # other batches, other workers
+        assert same(table(ref), table(screen(case, cs, pool=ex, cct=True, scan=scan)))
     # the same through the studies' executor option
     got2 = screen(case, cs, executor=ExecutorSpec("dask", addr))
     assert [c.penalty for c in got2.contingencies] == [c.penalty for c in ref.contingencies]

@@ -62,6 +62,7 @@ TARGET_BATCH_S = 0.25     # s of work per batch once task times are known
 MAX_BATCH = 64            # tasks per batch at most
 
 _STATES: dict = {}        # worker side: plugin name -> {"w": worker state, "lock": Lock}
+_SETUP_ERRORS: dict = {}  # worker side: plugin name -> why its set-up failed here
 
 
 def _distributed():
@@ -91,8 +92,10 @@ class CasePlugin(_WorkerPlugin):
     def setup(self, worker=None):
         import pfscreen
         if self.digest != pfscreen.source_digest():
-            raise RuntimeError(f"pfscreen on this worker ({pfscreen.__version__}, sources "
-                               f"{pfscreen.source_digest()}) is not the client's (sources {self.digest})")
+            _SETUP_ERRORS[self.name] = msg = (f"pfscreen on this worker ({pfscreen.__version__}, sources "
+                                              f"{pfscreen.source_digest()}) is not the client's (sources "
+                                              f"{self.digest})")
+            raise RuntimeError(msg)
         st = {"w": _pool.worker_state(self.case, self.options, self.metric), "lock": threading.Lock()}
         try:
             _pool.warm_kernels(self.case, st["w"])
@@ -102,6 +105,7 @@ class CasePlugin(_WorkerPlugin):
 
     def teardown(self, worker=None):
         _STATES.pop(self.name, None)
+        _SETUP_ERRORS.pop(self.name, None)
 
 
 def _run_batch(name: str, tasks: list) -> list[dict]:
@@ -109,7 +113,8 @@ def _run_batch(name: str, tasks: list) -> list[dict]:
     A worker thread at a time (a Simulator is not shared between threads)."""
     st = _STATES.get(name)
     if st is None:
-        raise RuntimeError("the pfscreen worker plugin is not set up on this worker")
+        raise RuntimeError("pfscreen is not set up on this Dask worker"
+                           + (f": {_SETUP_ERRORS[name]}" if name in _SETUP_ERRORS else ""))
     with st["lock"], _pool.using_state(st["w"]):
         return [_pool.run_task(t) for t in tasks]
 
@@ -224,14 +229,17 @@ class DaskExecutor:
             self._threads = (n, now)
         return n
 
-    def _size(self, kind: str, remaining: int, slots: int) -> int:
+    def _size(self, kind: str, remaining: int, threads: int) -> int:
+        """Tasks in the next batch: about TARGET_BATCH_S of work, and at most a
+        (2 · threads)-th of what remains, so that the batches shrink toward the end of
+        the list and its last tasks spread over the workers."""
         if self.batch_size is not None:
             return max(1, min(self.batch_size, remaining))
         est = self._task_s.get(kind)
         if est is None:
             return 1
         b = max(1, min(MAX_BATCH, int(TARGET_BATCH_S / max(est, 1e-6))))
-        return max(1, min(b, math.ceil(remaining / max(1, slots))))
+        return max(1, min(b, math.ceil(remaining / max(2, 2 * threads))))
 
     def _learn(self, kind: str, r: dict) -> None:
         t = r.get("task_s")
@@ -261,9 +269,9 @@ class DaskExecutor:
         ac = distributed.as_completed()
         try:
             while pending or inflight:
-                slots = max(2, 2 * self._worker_threads() + 1)
-                while pending and len(inflight) < slots:
-                    b = self._size(tasks[pending[0]][0], len(pending), slots)
+                threads = self._worker_threads()
+                while pending and len(inflight) < max(2, 2 * threads + 1):
+                    b = self._size(tasks[pending[0]][0], len(pending), threads)
                     idx = [pending.popleft() for _ in range(min(b, len(pending)))]
                     f = self._submit([tasks[i] for i in idx])
                     inflight[f.key] = (f, idx)
@@ -278,7 +286,9 @@ class DaskExecutor:
                     suspects.extend(idx)
             for i in sorted(suspects):      # alone on the cluster: a death is this task's
                 self.isolated += 1
-                f = self._submit([tasks[i]])
+                # (an error raised by a batch is the worker's, never the task's: run_task
+                # returns failures, so retry it, maybe on another worker)
+                f = self._submit([tasks[i]], retries=2)
                 ok, out = self._outcome(f, wait=True)
                 if ok:
                     done(i, out[0])
@@ -295,9 +305,10 @@ class DaskExecutor:
             raise
         return results
 
-    def _submit(self, batch: list):
+    def _submit(self, batch: list, retries: int = 0):
         self.batches += 1
-        return self.client.submit(_run_batch, self.name, batch, key=f"{self.name}-{self.batches}", pure=False)
+        return self.client.submit(_run_batch, self.name, batch, key=f"{self.name}-{self.batches}", pure=False,
+                                  retries=retries)
 
     def _outcome(self, f, wait: bool = False):
         """(True, results) or (False, (why, message)) for a finished batch future."""
