@@ -411,6 +411,48 @@ def _penalties(out) -> list:
     return [r.get("penalty") for r in out]
 
 
+class _Rounds:
+    """Fresh executors of both kinds on one task list, round after round: their total and
+    start-up times, their results checked against the first run's, a CPU probe per round."""
+
+    def __init__(self, what: str, ctx, probe_n: int):
+        self.what, self.ctx, self.probe_n = what, ctx, probe_n
+        self.total = {"local": [], "dask": []}
+        self.start = {"local": [], "dask": []}
+        self.speedups: list = []
+        self.task_s: list = []         # mean time of a task in a worker, per run
+        self.ref = None
+
+    def check(self, kind: str, out) -> None:
+        p = _penalties(out)
+        if self.ref is None:
+            self.ref = p
+        elif p != self.ref:
+            raise RuntimeError(f"{self.what} {kind}: penalties differ from the first run's")
+
+    def fresh(self, case, kind: str, tasks) -> None:
+        total, t_start, out = _fresh(case, kind, tasks)
+        self.total[kind].append(total)
+        self.start[kind].append(t_start)
+        self.task_s.append(sum(r.get("task_s", 0.0) for r in out) / len(out))
+        self.check(kind, out)
+
+    def probe(self) -> None:
+        t1, t2 = _run_probe(self.ctx, self.probe_n, 1), _run_probe(self.ctx, self.probe_n, 2)
+        self.speedups.append(2.0 * t1 / t2)
+
+    def report(self, prefix: str) -> dict:
+        med = statistics.median
+        out = {}
+        for kind in ("local", "dask"):
+            out[f"{prefix}_{kind}_total_s"] = med(self.total[kind])
+            out[f"{prefix}_{kind}_startup_s"] = med(self.start[kind])
+        out[f"{prefix}_total_ratio"] = out[f"{prefix}_dask_total_s"] / out[f"{prefix}_local_total_s"]
+        out[f"{prefix}_cpu_probe_speedup"] = med(self.speedups)
+        out[f"{prefix}_task_s"] = med(self.task_s)
+        return out
+
+
 def load_large_case():
     from pfscreen.io.psse import read_psse
     raw = os.path.join(LARGE_CASE, "ACTIVSg2000.RAW")
@@ -433,25 +475,18 @@ def bench_dask(repeats: int, copies: int, large_tasks: int, large_repeats: int, 
     base = load_contingencies(FAULTS)
     tasks = [sim_task(case.scale, c.bus, c.duration * (0.5 + 0.5 * k / max(1, copies - 1)), c.x, lam)
              for k in range(copies) for c in base]
-    probe_n = calibrate_probe(probe_s)
     ctx = mp.get_context()
-    out: dict = {"dask_small_tasks": len(tasks)}
-    totals = {"local": [], "dask": []}
-    starts = {"local": [], "dask": []}
+    rounds = _Rounds("ieee11", ctx, calibrate_probe(probe_s))
     walls = {"local": [], "dask": []}
     over = {"local": [], "dask": []}
     batch = {}
-    speedups = []
-    ref = None
     for r in range(repeats):
         for kind in ("local", "dask"):
-            total, t_start, res = _fresh(case, kind, tasks)
-            totals[kind].append(total)
-            starts[kind].append(t_start)
-            ex = _executor(case, kind)
-            with ex:
+            rounds.fresh(case, kind, tasks)
+            with _executor(case, kind) as ex:
                 ex.map(tasks[:4])                                # started, workers warm
-                wall, ov, res2 = _overhead_ms(ex, tasks)
+                wall, ov, out = _overhead_ms(ex, tasks)
+                rounds.check(kind, out)
                 walls[kind].append(wall)
                 over[kind].append(ov)
                 if kind == "dask" and r == 0:
@@ -459,25 +494,16 @@ def bench_dask(repeats: int, copies: int, large_tasks: int, large_repeats: int, 
                         ex.batch_size = b
                         batch[str(b or "auto")] = round(_overhead_ms(ex, tasks)[1], 3)
                     ex.batch_size = None
-            p = _penalties(res) + _penalties(res2)
-            if ref is None:
-                ref = p
-            elif p != ref:
-                raise RuntimeError(f"{kind}: penalties differ from the first run's")
-        t1, t2 = _run_probe(ctx, probe_n, 1), _run_probe(ctx, probe_n, 2)
-        speedups.append(2.0 * t1 / t2)
+        rounds.probe()
     med = statistics.median
+    out = {"dask_small_tasks": len(tasks), **rounds.report("dask_small")}
     for kind in ("local", "dask"):
-        out[f"dask_small_{kind}_total_s"] = med(totals[kind])
-        out[f"dask_small_{kind}_startup_s"] = med(starts[kind])
         out[f"dask_small_{kind}_wall_s"] = med(walls[kind])
         out[f"dask_small_{kind}_overhead_ms_per_task"] = med(over[kind])
     out["dask_small_wall_ratio"] = out["dask_small_dask_wall_s"] / out["dask_small_local_wall_s"]
-    out["dask_small_total_ratio"] = out["dask_small_dask_total_s"] / out["dask_small_local_total_s"]
     out["dask_batch_overhead_ms"] = batch
-    out["dask_cpu_probe_speedup"] = med(speedups)
     if large_tasks > 0:
-        out.update(bench_dask_large(large_tasks, large_repeats, ctx, probe_n))
+        out.update(bench_dask_large(large_tasks, large_repeats, ctx, rounds.probe_n))
     return out
 
 
@@ -488,32 +514,12 @@ def bench_dask_large(n: int, repeats: int, ctx, probe_n: int) -> dict:
     # buses spread over the case, one 0.1 s fault each
     step = max(1, len(case.buses) // n)
     tasks = [sim_task(case.scale, case.buses[k * step].key, 0.1, None, lam) for k in range(n)]
-    totals = {"local": [], "dask": []}
-    starts = {"local": [], "dask": []}
-    busy = []
-    speedups = []
-    ref = None
+    rounds = _Rounds("ACTIVSg2000", ctx, probe_n)
     for _ in range(repeats):
         for kind in ("local", "dask"):
-            total, t_start, res = _fresh(case, kind, tasks)
-            totals[kind].append(total)
-            starts[kind].append(t_start)
-            p = _penalties(res)
-            if ref is None:
-                ref = p
-            elif p != ref:
-                raise RuntimeError(f"ACTIVSg2000 {kind}: penalties differ from the first run's")
-            busy.append(sum(r.get("task_s", 0.0) for r in res) / n)
-        t1, t2 = _run_probe(ctx, probe_n, 1), _run_probe(ctx, probe_n, 2)
-        speedups.append(2.0 * t1 / t2)
-    med = statistics.median
-    out = {"dask_large_tasks": n, "dask_large_task_s": med(busy)}
-    for kind in ("local", "dask"):
-        out[f"dask_large_{kind}_total_s"] = med(totals[kind])
-        out[f"dask_large_{kind}_startup_s"] = med(starts[kind])
-    out["dask_large_total_ratio"] = out["dask_large_dask_total_s"] / out["dask_large_local_total_s"]
-    out["dask_large_cpu_probe_speedup"] = med(speedups)
-    return out
+            rounds.fresh(case, kind, tasks)
+        rounds.probe()
+    return {"dask_large_tasks": n, **rounds.report("dask_large")}
 
 
 # ---------------------------------------------------------------------------------
@@ -617,7 +623,7 @@ def main() -> int:
         ("simulate", lambda: bench_simulate(rep), ("simulate_ms", "steps", "us_per_step")),
         ("dask", lambda: bench_dask(prep, a.dask_copies, a.large_tasks, 1 if a.quick else 3,
                                     0.5 if a.quick else 1.0),
-         ("dask_small_overhead_ms_per_task", "dask_large_total_ratio")),
+         ("dask_small_dask_overhead_ms_per_task", "dask_large_total_ratio")),
     ]
     if a.only:
         wanted = {w.strip() for w in a.only.split(",")}

@@ -165,8 +165,11 @@ class DaskExecutor:
         distributed = _distributed()
         quiet = not os.environ.get("PFSCREEN_DEBUG")
         if quiet:
-            # worker deaths and KilledWorker are reported as pfscreen results, not as log lines
-            logging.getLogger("distributed").setLevel(logging.CRITICAL)
+            # worker deaths and KilledWorker are reported as pfscreen results, a lost scheduler
+            # as an error, not as log lines (Dask gives some of its loggers levels of their own)
+            names = [n for n in logging.Logger.manager.loggerDict if n.startswith("distributed.")]
+            for name in ["distributed", *names]:
+                logging.getLogger(name).setLevel(logging.CRITICAL)
         if self.scheduler is None:
             # the scheduler's HTTP routes on a free loopback port (a fixed one may be taken)
             opts = dict(n_workers=self.jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
@@ -188,6 +191,8 @@ class DaskExecutor:
         plugin = CasePlugin(self.name, self.case, self.options, self.metric, pfscreen.source_digest())
         try:
             replies = self.client.register_plugin(plugin, name=self.name) or {}
+        except OSError as exc:               # (CommClosedError is one)
+            raise ClusterError(f"lost the connection to the Dask scheduler: {exc}") from None
         except Exception as exc:  # noqa: BLE001 - a worker's setup raised (recent Dask raises it here)
             raise ClusterError(f"a Dask worker cannot run this study: {exc}") from None
         bad = {w: r for w, r in replies.items() if isinstance(r, dict) and r.get("status") != "OK"}
@@ -326,7 +331,8 @@ class DaskExecutor:
         finally:
             f.release()
         if status == "cancelled":
-            raise ClusterError("the Dask scheduler cancelled this run's tasks (lost connection?)")
+            raise ClusterError("the scheduler cancelled this run's tasks: the connection to it was lost, "
+                               "or it was restarted")
         if isinstance(exc, KilledWorker):
             return False, ("killed", f"the worker process died running this contingency "
                                      f"({exc.allowed_failures + 1} Dask workers lost)")
