@@ -301,8 +301,11 @@ def _with_cache_lock(kind: str, fn) -> None:
             fcntl.flock(fd, fcntl.LOCK_EX)      # (releases the shared lock while it waits)
             if not noted():
                 fn()
-                os.lseek(fd, 0, os.SEEK_END)
-                os.write(fd, (kind + "\n").encode())
+                try:
+                    os.lseek(fd, 0, os.SEEK_END)
+                    os.write(fd, (kind + "\n").encode())
+                except OSError:                 # a full disk: the next warm-up is exclusive again
+                    pass
                 return
             fcntl.flock(fd, fcntl.LOCK_SH)      # a sibling has just warmed it
         fn()
