@@ -46,6 +46,22 @@ sweep_s, sweep_simulations_per_s: the paper's whole load sweep (ieee11, faults 4
 0.24 s, 18 scales 0.5:1.35:0.05, every re-optimization) on 2 workers, with the pool
 utilization during it and the sweep's result (largest scales with λ = 0 and adaptive).
 
+dask_*: the Dask executor (--executor dask) against the local pool, both with 2 workers
+(a LocalCluster of 2 single-threaded processes; needs pip install '.[dask]'), rounds
+alternating local, dask, CPU probe. Small tasks: ieee11 fault simulations (the 6 faults
+of ieee11-faults at --dask-copies durations). Per executor: the total wall time of a
+fresh executor running the list (start-up included: the pool's fork and kernel loading,
+the cluster's start, the plugin and the workers' warm-up) and, on the started executor,
+the wall time of the same list again; overhead_ms_per_task = (wall · 2 - summed task
+time in the workers) / tasks on that second run: what the executor costs per task
+beyond the simulation (scheduling, transfer, idle workers at the end of the list).
+dask_batch_overhead_ms: the same on the Dask executor for fixed batch sizes (tasks per
+Dask task) and for the adaptive choice ("auto"). Large tasks: bus faults on ACTIVSg2000
+(/work/shared/cases/psse/activsg2000, read with read_psse(..., unsupported="drop") and
+init_limits "extend"; --large-tasks buses, 0.1 s), each a fresh executor, start-up
+included; dask_large_total_ratio = dask / local total time (target <= 1.1). The
+section's cpu_probe_speedup is measured in its own rounds.
+
 other_load_cpus: CPUs' worth of other work on the machine (other processes, the
 hypervisor's steal time): sampled for 1 s before starting ("start"), and during every
 screening and probe measurement as the CPU time /proc/stat counts minus what this script
@@ -450,6 +466,164 @@ def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float) -> dict:
             f"{p}_cpu_probe_speedup": probe, f"{p}_pool_efficiency": delivered / probe if probe else None,
             f"{p}_statuses": counts, f"{p}_severity_classes": classes,
             f"{p}_failed": [f"{c.name}: {c.message}" for c in res.contingencies if c.status == "failed"][:5]}
+# the Dask executor against the local pool
+
+LARGE_CASE = "/work/shared/cases/psse/activsg2000"
+
+
+def _executor(case, kind: str, batch_size=None):
+    if kind == "local":
+        from pfscreen.run.pool import Pool
+        return Pool(case, jobs=2)
+    from pfscreen.run.cluster import DaskExecutor
+    return DaskExecutor(case, jobs=2, batch_size=batch_size)
+
+
+def _overhead_ms(ex, tasks, workers: int = 2) -> tuple[float, float, list]:
+    """Wall time of ``tasks`` on a started executor and the executor's cost per task (ms)."""
+    busy0 = ex.busy_s
+    with OtherLoad():
+        t0 = time.perf_counter()
+        out = ex.map(tasks)
+        wall = time.perf_counter() - t0
+    busy = ex.busy_s - busy0
+    return wall, (wall * workers - busy) / len(tasks) * 1e3, out
+
+
+def _fresh(case, kind: str, tasks) -> tuple[float, float, list]:
+    """(total wall time of a fresh executor running ``tasks``, its start-up part, results)."""
+    with OtherLoad():
+        t0 = time.perf_counter()
+        ex = _executor(case, kind)
+        ex.__enter__()
+        t_start = time.perf_counter() - t0
+        try:
+            out = ex.map(tasks)
+            total = time.perf_counter() - t0
+        finally:
+            if kind == "local":
+                _close(ex)
+            else:
+                ex.close()
+    return total, t_start, out
+
+
+def _penalties(out) -> list:
+    bad = [r for r in out if r.get("status") == "failed"]
+    if bad:
+        raise RuntimeError(f"{len(bad)} tasks failed, e.g. {bad[0].get('message')}")
+    return [r.get("penalty") for r in out]
+
+
+class _Rounds:
+    """Fresh executors of both kinds on one task list, round after round: their total and
+    start-up times, their results checked against the first run's, a CPU probe per round."""
+
+    def __init__(self, what: str, ctx, probe_n: int):
+        self.what, self.ctx, self.probe_n = what, ctx, probe_n
+        self.total = {"local": [], "dask": []}
+        self.start = {"local": [], "dask": []}
+        self.speedups: list = []
+        self.task_s: list = []         # mean time of a task in a worker, per run
+        self.ref = None
+
+    def check(self, kind: str, out) -> None:
+        p = _penalties(out)
+        if self.ref is None:
+            self.ref = p
+        elif p != self.ref:
+            raise RuntimeError(f"{self.what} {kind}: penalties differ from the first run's")
+
+    def fresh(self, case, kind: str, tasks) -> None:
+        total, t_start, out = _fresh(case, kind, tasks)
+        self.total[kind].append(total)
+        self.start[kind].append(t_start)
+        self.task_s.append(sum(r.get("task_s", 0.0) for r in out) / len(out))
+        self.check(kind, out)
+
+    def probe(self) -> None:
+        t1, t2 = _run_probe(self.ctx, self.probe_n, 1), _run_probe(self.ctx, self.probe_n, 2)
+        self.speedups.append(2.0 * t1 / t2)
+
+    def report(self, prefix: str) -> dict:
+        med = statistics.median
+        out = {}
+        for kind in ("local", "dask"):
+            out[f"{prefix}_{kind}_total_s"] = med(self.total[kind])
+            out[f"{prefix}_{kind}_startup_s"] = med(self.start[kind])
+        out[f"{prefix}_total_ratio"] = out[f"{prefix}_dask_total_s"] / out[f"{prefix}_local_total_s"]
+        out[f"{prefix}_cpu_probe_speedup"] = med(self.speedups)
+        out[f"{prefix}_task_s"] = med(self.task_s)
+        return out
+
+
+def load_large_case():
+    from pfscreen.io.psse import read_psse
+    raw = os.path.join(LARGE_CASE, "ACTIVSg2000.RAW")
+    dyr = os.path.join(LARGE_CASE, "ACTIVSg2000_dynamics.dyr")
+    case, _ = read_psse(raw, dyr, unsupported="drop")
+    return case.with_init_limits("extend")
+
+
+def bench_dask(repeats: int, copies: int, large_tasks: int, large_repeats: int, probe_s: float) -> dict:
+    """The Dask executor against the local pool (see the module doc)."""
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise RuntimeError("Dask is not installed (pip install '.[dask]')") from None
+    from pfscreen import load_case
+    from pfscreen.io.contingencies import load_contingencies
+    from pfscreen.run.pool import sim_task
+    case = load_case(CASE)
+    lam = [0.0] * len(case.gain_names())
+    base = load_contingencies(FAULTS)
+    tasks = [sim_task(case.scale, c.bus, c.duration * (0.5 + 0.5 * k / max(1, copies - 1)), c.x, lam)
+             for k in range(copies) for c in base]
+    ctx = mp.get_context()
+    rounds = _Rounds("ieee11", ctx, calibrate_probe(probe_s))
+    walls = {"local": [], "dask": []}
+    over = {"local": [], "dask": []}
+    batch = {}
+    for r in range(repeats):
+        for kind in ("local", "dask"):
+            rounds.fresh(case, kind, tasks)
+            with _executor(case, kind) as ex:
+                ex.map(tasks[:4])                                # started, workers warm
+                wall, ov, out = _overhead_ms(ex, tasks)
+                rounds.check(kind, out)
+                walls[kind].append(wall)
+                over[kind].append(ov)
+                if kind == "dask" and r == 0:
+                    for b in (1, 4, 16, None):
+                        ex.batch_size = b
+                        batch[str(b or "auto")] = round(_overhead_ms(ex, tasks)[1], 3)
+                    ex.batch_size = None
+        rounds.probe()
+    med = statistics.median
+    out = {"dask_small_tasks": len(tasks), **rounds.report("dask_small")}
+    for kind in ("local", "dask"):
+        out[f"dask_small_{kind}_wall_s"] = med(walls[kind])
+        out[f"dask_small_{kind}_overhead_ms_per_task"] = med(over[kind])
+    out["dask_small_wall_ratio"] = out["dask_small_dask_wall_s"] / out["dask_small_local_wall_s"]
+    out["dask_batch_overhead_ms"] = batch
+    if large_tasks > 0:
+        out.update(bench_dask_large(large_tasks, large_repeats, ctx, rounds.probe_n))
+    return out
+
+
+def bench_dask_large(n: int, repeats: int, ctx, probe_n: int) -> dict:
+    from pfscreen.run.pool import sim_task
+    case = load_large_case()
+    lam = [0.0] * len(case.gain_names())
+    # buses spread over the case, one 0.1 s fault each
+    step = max(1, len(case.buses) // n)
+    tasks = [sim_task(case.scale, case.buses[k * step].key, 0.1, None, lam) for k in range(n)]
+    rounds = _Rounds("ACTIVSg2000", ctx, probe_n)
+    for _ in range(repeats):
+        for kind in ("local", "dask"):
+            rounds.fresh(case, kind, tasks)
+        rounds.probe()
+    return {"dask_large_tasks": n, **rounds.report("dask_large")}
 
 
 # ---------------------------------------------------------------------------------
@@ -533,6 +707,12 @@ def main() -> int:
     ap.add_argument("--n1-sample", type=int, default=None, help="screen this many contingencies of each list")
     ap.add_argument("--n1-jobs", type=int, default=2, help="workers for the N-1 screens (2)")
     ap.add_argument("--n1-only", action="store_true", help="only the N-1 sections")
+    ap.add_argument("--only", default=None, metavar="SECTIONS",
+                    help="comma-separated sections to run: simulate, pool, cct, optimize, sweep, dask (default all)")
+    ap.add_argument("--dask-copies", type=int, default=40,
+                    help="durations of each ieee11 fault in the Dask small-task list (40: 240 tasks)")
+    ap.add_argument("--large-tasks", type=int, default=16,
+                    help="ACTIVSg2000 bus faults in the Dask large-task list (16; 0 skips it)")
     a = ap.parse_args()
     rep = a.repeats if a.repeats is not None else (5 if a.quick else 21)
     prep = a.pool_repeats if a.pool_repeats is not None else (3 if a.quick else 5)
@@ -560,7 +740,16 @@ def main() -> int:
         ("optimize", lambda: bench_optimize(cct_rep), ("optimize_s", "optimize_simulations")),
         ("sweep", lambda: bench_sweep(1 if a.quick else 3), ("sweep_s", "sweep_simulations_per_s")),
         ("simulate", lambda: bench_simulate(rep), ("simulate_ms", "steps", "us_per_step")),
+        ("dask", lambda: bench_dask(prep, a.dask_copies, a.large_tasks, 1 if a.quick else 3,
+                                    0.5 if a.quick else 1.0),
+         ("dask_small_dask_overhead_ms_per_task", "dask_large_total_ratio")),
     ]
+    if a.only:
+        wanted = {w.strip() for w in a.only.split(",")}
+        known = {"simulate", "pool", "cct", "optimize", "sweep", "dask"}
+        if not wanted <= known:
+            ap.error(f"unknown sections {', '.join(sorted(wanted - known))}")
+        sections = [sec for sec in sections if sec[0].split(" ")[0] in wanted]
     if a.grids != "none":
         sections += grid_section
     n1 = [x for x in a.n1.split(",") if x]
@@ -584,7 +773,8 @@ def main() -> int:
             print(f"bench: {name} failed: {errors[name]}", file=sys.stderr)
             traceback.print_exc(file=sys.stderr)
             parts[name] = dict.fromkeys(keys)
-    for name in ["simulate", "pool + cpu probe", "cct", "optimize", "sweep", "large grids"] + [f"n1 {x}" for x in n1]:
+    order = ["simulate", "pool + cpu probe", "cct", "optimize", "sweep", "dask", "large grids"]
+    for name in order + [f"n1 {x}" for x in n1]:
         out.update(parts.get(name, {}))
     ps, cs = out.get("pool_speedup"), out.get("cpu_probe_speedup")
     out["pool_efficiency"] = ps / cs if ps and cs else None

@@ -19,8 +19,8 @@ from pfscreen import __version__, limits
 from pfscreen.cli import render
 from pfscreen.cli.case_source import case_source_options, initial_point, provenance, report_init_notes
 from pfscreen.cli.common import (EXIT_OK, EXIT_VIOLATION, Group, Progress, check_common, check_optimizer,
-                                 check_output, common_case_options, emit_json, guarded, install_signals,
-                                 metric_options, parse_bounds, prepare_case)
+                                 check_output, common_case_options, emit_json, executor_options, guarded,
+                                 install_signals, metric_options, parse_bounds, prepare_case)
 from pfscreen.errors import InputError
 
 
@@ -242,9 +242,10 @@ def _faults_and_case(case_name, faults_name, gains_file, scale, need_thresholds:
 @common_case_options
 @case_source_options
 @guarded
+@executor_options
 def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresholds, calibrate_fraction,
            write_faults, save_trajectories, output, overwrite, resume, quiet, stability_rule, gains_file, scale, step,
-           alpha, T, tau, m_bar, as_json, case_opts):
+           alpha, T, tau, m_bar, as_json, case_opts, executor):
     """Screen every contingency of FAULTS: penalties, margins, P_sys, the security criteria
     and the ranking by severity (exit 3 if a margin is violated, a run is unstable,
     failed or incomplete, or - where the file states criteria - a criterion is violated)."""
@@ -297,7 +298,7 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
                          calibrate=calibrate_thresholds, calibrate_fraction=calibrate_fraction,
                          keep_trajectories=save_trajectories, done=done,
                          on_result=ScreenRecorder(rf, cset, save_trajectories, prog.advance),
-                         options=opts, metric=mopts, rule=stability_rule)
+                         options=opts, metric=mopts, rule=stability_rule, executor=executor)
         if rf is not None:
             write_screen(rf, res)
             rf.finish()
@@ -342,9 +343,10 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
 @common_case_options
 @case_source_options
 @guarded
+@executor_options
 def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, max_simulations, fd_step,
              output, gains_out, overwrite, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json,
-             case_opts):
+             case_opts, executor):
     """Optimize the power-flow feedback gains until P_sys = 0 (exit 3 if not reached)."""
     from pfscreen.io.gains import write_gains
     from pfscreen.engine.integrator import Options
@@ -406,7 +408,7 @@ def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, m
             with rf.guard():
                 write_gains_group(rf.h5, names, lam0)
         res = run_opt(case, cset, gains=lam0, jobs=jobs, opts=oo, on_iteration=on_iter, on_event=on_event,
-                      options=Options(h=step), metric=mopts)
+                      options=Options(h=step), metric=mopts, executor=executor)
         if rf is not None:
             from pfscreen.store.studies import write_optimize
             write_optimize(rf, res, cset, names, lam0)
@@ -461,8 +463,10 @@ def _load_faults(faults_name, case, hint=" (calibrate them with screen --calibra
 @common_case_options
 @case_source_options
 @guarded
+@executor_options
 def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_iterations, max_simulations, output,
-               overwrite, resume, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json, case_opts):
+               overwrite, resume, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json, case_opts,
+               executor):
     """Grow the load and re-optimize the gains whenever a margin is hit (the paper's Fig. 7)."""
     from pfscreen.engine.integrator import Options
     from pfscreen.store.studies import SweepRecorder, sweep_file, write_sweep
@@ -514,7 +518,7 @@ def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_ite
                                                                                   else ""))
         on_scale = SweepRecorder(rf, progress)
         res = sweep(case, cset, svals, gains=lam0, jobs=jobs, opts=oo, done=done, on_scale=on_scale,
-                    options=Options(h=step), metric=mopts)
+                    options=Options(h=step), metric=mopts, executor=executor)
         if rf is not None:
             write_sweep(rf, res, names)
             rf.finish()

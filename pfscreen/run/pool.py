@@ -28,6 +28,7 @@ import signal
 import sys
 import threading
 from collections import deque
+from contextlib import contextmanager
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Callable
@@ -83,6 +84,24 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
+def worker_state(case, options, metric) -> dict:
+    """What a worker keeps for one case: the case, its options and one Simulator per
+    load scale (built on first use)."""
+    return {"case": case, "options": options, "metric": metric, "sims": {}}
+
+
+@contextmanager
+def using_state(state: dict):
+    """Run tasks against ``state`` (a :func:`worker_state`) instead of this process's
+    pool state: an executor whose workers serve several cases binds one per batch."""
+    global _W
+    old, _W = _W, state
+    try:
+        yield
+    finally:
+        _W = old
+
+
 def _init_worker(case, options, metric, ignore_sigint=True):
     from pfscreen.run.threads import single_blas_thread
     single_blas_thread()                       # the pool is the parallelism: no BLAS threads on top
@@ -90,7 +109,7 @@ def _init_worker(case, options, metric, ignore_sigint=True):
         signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent handles Ctrl-C
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _W.clear()
-    _W.update(case=case, options=options, metric=metric, sims={})
+    _W.update(worker_state(case, options, metric))
     # a fork inherits the parent's warm-up Simulator for this very case: reuse it
     pre = _PREBUILT.get(id(case))
     if pre is not None and pre.case is case and pre.options == options and pre.metric_options == metric:
@@ -265,19 +284,99 @@ _KERNELS_LOADED = False
 _PREBUILT: dict = {}     # id(case) -> Simulator built in the parent, inherited by forks
 
 
+def warm_kernels(case, state: dict | None = None) -> None:
+    """Load (compiling and caching them where numba's cache lacks them) every compiled
+    kernel a task on ``case`` uses, by a short fault that touches them all (events,
+    outputs). ``state``: a :func:`worker_state` whose Simulator for the case's scale is
+    built and used for this (a worker's first task then finds it ready). Raises what the
+    case raises (no power flow, ...).
+
+    Processes sharing numba's cache directory never write it at once: the first to warm
+    a kind of case holds a lock file there while it compiles and writes, the others wait,
+    and it then notes the kind in the lock file; a kind noted there is warmed by any
+    number of processes at once (they only read the cache), so a hundred workers starting
+    on a warm cache do not queue."""
+    from pfscreen.studies.simulate import Fault, Simulator
+
+    def warm():
+        if state is None:
+            sim = Simulator(case)
+        else:
+            with using_state(state):
+                sim = _simulator(case.scale)
+        sim.run(Fault(case.buses[0].key, 0.01), t_end=case.fault_time + 0.03, keep=True)
+
+    _with_cache_lock(_kernel_kind(case), warm)
+
+
+def _kernel_kind(case) -> str:
+    """What decides which compiled kernels a case's tasks load: the device models, the
+    load model and the network size, with the numba and Python versions (numba keys its
+    cache entries on them)."""
+    import hashlib
+    import numba
+    models = sorted({d.model for g in case.generators
+                     for d in (g.machine, g.exciter, g.governor, g.stabilizer) if d is not None})
+    text = "|".join([numba.__version__, sys.version.split()[0], repr(getattr(case, "load_model", None)),
+                     str(len(case.buses)), *models])
+    return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+def _with_cache_lock(kind: str, fn) -> None:
+    """Run ``fn`` with the cache directory's lock file: shared where ``kind`` is noted in
+    it (the cache holds its kernels), else exclusive and then noted. Without a cache
+    directory, or where the lock cannot be made, ``fn`` runs unlocked."""
+    d = os.environ.get("NUMBA_CACHE_DIR") or ""
+    fd = None
+    try:
+        import fcntl
+        if d:
+            os.makedirs(d, exist_ok=True)
+            fd = os.open(os.path.join(d, ".pfscreen-warm.lock"), os.O_CREAT | os.O_RDWR | os.O_CLOEXEC, 0o644)
+    except (OSError, ImportError):
+        fd = None
+    if fd is None:
+        fn()
+        return
+
+    def noted() -> bool:
+        os.lseek(fd, 0, os.SEEK_SET)
+        return kind in os.read(fd, 1 << 20).decode(errors="replace").split()
+
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH)
+        except OSError:                         # a file system without locks
+            fn()
+            return
+        if not noted():
+            fcntl.flock(fd, fcntl.LOCK_EX)      # (releases the shared lock while it waits)
+            if not noted():
+                fn()
+                try:
+                    os.lseek(fd, 0, os.SEEK_END)
+                    os.write(fd, (kind + "\n").encode())
+                except OSError:                 # a full disk: the next warm-up is exclusive again
+                    pass
+                return
+            fcntl.flock(fd, fcntl.LOCK_SH)      # a sibling has just warmed it
+        fn()
+    finally:
+        os.close(fd)                            # closing releases the lock
+
+
 def _load_kernels(case, options, metric) -> None:
     """Load the compiled kernels in the parent once, so forked workers inherit them
     instead of each spending ~0.2 s loading them from numba's cache; and build the
     case's Simulator here, so the workers inherit that too."""
     global _KERNELS_LOADED
-    from pfscreen.studies.simulate import Fault, Simulator
+    from pfscreen.studies.simulate import Simulator
     try:
         if id(case) not in _PREBUILT:
             _PREBUILT.clear()
             _PREBUILT[id(case)] = Simulator(case, options, metric)
         if not _KERNELS_LOADED:
-            # a short fault touches every kernel entry a task uses (events, outputs)
-            Simulator(case).run(Fault(case.buses[0].key, 0.01), t_end=case.fault_time + 0.03, keep=True)
+            warm_kernels(case)
             _KERNELS_LOADED = True
     except Exception:  # noqa: BLE001 - only a warm-up; the workers report real errors
         _PREBUILT.pop(id(case), None)
