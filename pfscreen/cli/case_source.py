@@ -75,14 +75,23 @@ def read_case(case_name, case_opts, *, dynamics: bool = True):
     return case
 
 
+SHOWN_DROPPED = 12
+
+
 def report_reading(case, warnings) -> None:
     for w in warnings:
         click.echo(f"pfscreen: warning: {w}", err=True)
     if case.dropped:
         click.echo(f"pfscreen: note: {len(case.dropped)} record(s) dropped, netted or substituted when reading "
                    f"{case.name}:", err=True)
-        for line in dropped_lines(case):
+        lines = dropped_lines(case)
+        # a real case drops hundreds (every renewable's three records): the first ones here,
+        # every one in `pfscreen info` and in the result file
+        for line in lines[:SHOWN_DROPPED]:
             click.echo(f"  {line}", err=True)
+        if len(lines) > SHOWN_DROPPED:
+            click.echo(f"  ... and {len(lines) - SHOWN_DROPPED} more (`pfscreen info` lists every one; result files "
+                       "store them in case_dropped)", err=True)
 
 
 def dropped_lines(case) -> list[str]:
