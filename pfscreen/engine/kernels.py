@@ -34,6 +34,7 @@ from pfscreen.network.sparse import factor, solve
 S_VTR, S_VTI, S_VT, S_ITR, S_ITI = SIG["VTR"], SIG["VTI"], SIG["VT"], SIG["ITR"], SIG["ITI"]
 S_PE, S_QE, S_DPREF = SIG["PE"], SIG["QE"], SIG["DPREF"]
 PEQE = -1          # pseudo family call: PE, QE from the terminal voltage and current
+DPCOL = 16         # evaluate flag (with JAC): the last column of gsig/jloc is ∂/∂DPREF (engine/adjoint.py)
 
 
 _FT = types.FunctionType(KERNEL_SIG)
@@ -143,6 +144,10 @@ def evaluate(z, Fz, flags, FAM, UN, NET, MON, zc):
             gsig[S_DPREF, u, lb] += ko * (va * np.conj(m_yab[m])).real
             gsig[S_DPREF, u, lb + 1] += ko * (-1j * va * np.conj(m_yab[m])).real
     L = gsig.shape[2]
+    if jac and (flags & DPCOL):
+        # the adjoint's extra local column: ∂/∂DPREF of every signal and of jloc
+        for u in range(ng):
+            gsig[S_DPREF, u, L - 1] = 1.0
     fbase, jbase, ibase = fb.ctypes.data, jb.ctypes.data, ib.ctypes.data
     # ---- family calls in order (a family's first call of an evaluation takes UPDATE) ----
     first = 0

@@ -33,6 +33,7 @@ class Trajectory:
     branch_on: np.ndarray | None = None             # time × branch status (bool)
     stats: dict = field(default_factory=dict)
     x: np.ndarray | None = None                     # time × state (with states=True)
+    seg: np.ndarray | None = None                   # time: topology index (0, then after each event group)
 
 
 def _hold_tripped(sigs: dict, alive: np.ndarray) -> None:
@@ -47,14 +48,9 @@ def _hold_tripped(sigs: dict, alive: np.ndarray) -> None:
             arr[dead, u] = 0.0 if name in ("PE", "QE") else arr[max(first - 1, 0), u]
 
 
-def integrate(system, events: list, t_end: float, opts: Options | None = None, states: bool = False) -> Trajectory:
-    """Integrate ``system`` from t = 0 to ``t_end`` through ``events`` (engine.events.Event),
-    from its initial point and topology. ``states`` also records every device state
-    (``Trajectory.x``, names in ``system.state_names``).
-
-    Every topology the events produce is prepared first (events do not depend on the
-    trajectory), so the run itself is one compiled call."""
-    o = opts or Options()
+def prepare_topologies(system, events: list, t_end: float):
+    """Every topology the events up to ``t_end`` produce, in order: (event groups,
+    Topology list, TopologyArrays list, the stacked arrays run_segments takes)."""
     groups = [g for g in ev.group(events) if g[0] < t_end + 1e-12]
     topos = [system.initial_topology()]
     for _, group in groups:
@@ -65,6 +61,18 @@ def integrate(system, events: list, t_end: float, opts: Options | None = None, s
     stack = lambda name: np.ascontiguousarray(np.stack([getattr(a, name) for a in arrays]))
     T = (np.array([g[0] for g in groups], float), stack("y_val"), stack("dead"), stack("loads"), stack("m_on"),
          stack("u_alive"), stack("sig0"), stack("unit_island"), np.array([a.n_island for a in arrays], np.int64))
+    return groups, topos, arrays, T
+
+
+def integrate(system, events: list, t_end: float, opts: Options | None = None, states: bool = False) -> Trajectory:
+    """Integrate ``system`` from t = 0 to ``t_end`` through ``events`` (engine.events.Event),
+    from its initial point and topology. ``states`` also records every device state
+    (``Trajectory.x``, names in ``system.state_names``).
+
+    Every topology the events produce is prepared first (events do not depend on the
+    trajectory), so the run itself is one compiled call."""
+    o = opts or Options()
+    groups, topos, arrays, T = prepare_topologies(system, events, t_end)
     system.reset()
     z = system.z0.copy()
     nb, nx, ng = system.nb, system.nx, system.ng
@@ -122,4 +130,4 @@ def integrate(system, events: list, t_end: float, opts: Options | None = None, s
     return Trajectory(rec_t[:n].copy(), rec_z[:n, :ng].copy(), Vr + 1j * Vi, sigs,
                       alive, status, message, t_unst, islands,
                       np.array([tp.branch_on for tp in topos])[sg], st,
-                      rec_z[:n, ng + 2 * nb:].copy() if states else None)
+                      rec_z[:n, ng + 2 * nb:].copy() if states else None, sg.copy())

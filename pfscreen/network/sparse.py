@@ -178,3 +178,29 @@ def solve(lu, dinv, order, nb_ptr, nb_bus, nb_low, nb_up, b):
         d = dinv[k]
         b[k, 0] = d[0, 0] * r0 + d[0, 1] * r1
         b[k, 1] = d[1, 0] * r0 + d[1, 1] * r1
+
+
+@njit(cache=True)
+def solve_transposed(lu, dinv, order, nb_ptr, nb_bus, nb_low, nb_up, b):
+    """Solve Sᵀ x = b in place for b (n, 2) with the factors S = L U from ``factor``
+    (Uᵀ w = b forward in pivot order, then Lᵀ x = w backward): the adjoint's solve."""
+    n = order.shape[0]
+    for p in range(n):
+        k = order[p]
+        d = dinv[k]
+        b0, b1 = b[k, 0], b[k, 1]
+        w0 = d[0, 0] * b0 + d[1, 0] * b1
+        w1 = d[0, 1] * b0 + d[1, 1] * b1
+        b[k, 0], b[k, 1] = w0, w1
+        for q in range(nb_ptr[p], nb_ptr[p + 1]):
+            j, s = nb_bus[q], nb_up[q]
+            b[j, 0] -= lu[s, 0, 0] * w0 + lu[s, 1, 0] * w1
+            b[j, 1] -= lu[s, 0, 1] * w0 + lu[s, 1, 1] * w1
+    for p in range(n - 1, -1, -1):
+        k = order[p]
+        r0, r1 = b[k, 0], b[k, 1]
+        for q in range(nb_ptr[p], nb_ptr[p + 1]):
+            j, s = nb_bus[q], nb_low[q]
+            r0 -= lu[s, 0, 0] * b[j, 0] + lu[s, 1, 0] * b[j, 1]
+            r1 -= lu[s, 0, 1] * b[j, 0] + lu[s, 1, 1] * b[j, 1]
+        b[k, 0], b[k, 1] = r0, r1

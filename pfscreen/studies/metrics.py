@@ -26,6 +26,53 @@ class MetricValue:
     window_complete: bool      # False when the run ended before tf + T
 
 
+def window_nodes(t, t_clear: float, T: float):
+    """The quadrature nodes of the metric window [tf, tf + T] on the sample instants t:
+    (node instants, i0, i1, s) with each node's value = x[i0] + s (x[i1] - x[i0]) — the
+    sample itself (s = 0) except where the window starts or ends between two samples."""
+    t = np.asarray(t, dtype=float)
+    t_end = t_clear + T
+    start = max(int(np.searchsorted(t, t_clear, side="right")) - 1, 0)
+    stop = int(np.searchsorted(t, t_end, side="left"))
+    idx = np.arange(start, min(stop + 1, len(t)))
+    tt = t[idx].copy()
+    i0, i1, s = idx.copy(), idx.copy(), np.zeros(len(idx))
+    if len(tt) > 1 and tt[0] < t_clear:     # no sample at tf: start the window there
+        s[0] = (t_clear - tt[0]) / (tt[1] - tt[0])
+        i1[0] = idx[1]
+        tt[0] = t_clear
+    if len(tt) and tt[-1] > t_end:      # cut the last interval at tf + T
+        k = len(tt) - 1
+        i0[k], i1[k] = idx[k - 1], idx[k]
+        s[k] = (t_end - t[idx[k - 1]]) / (t[idx[k]] - t[idx[k - 1]])
+        tt[k] = t_end
+    return tt, i0, i1, s
+
+
+def metric_gradient(t, omega, v, v0, t_clear: float, opts: MetricOptions) -> tuple[np.ndarray, np.ndarray]:
+    """∂M/∂ω (samples × units) and ∂M/∂|V| (samples × buses) of :func:`compute_metric`'s
+    M on the same samples (the trapezoidal rule and the window's interpolation included)."""
+    tt, i0, i1, s = window_nodes(t, t_clear, opts.T)
+    dw = np.zeros(np.shape(omega))
+    dv = np.zeros(np.shape(v))
+    if len(tt) < 2:
+        return dw, dv
+    w = omega[i0] + s[:, None] * (omega[i1] - omega[i0])
+    vv = v[i0] + s[:, None] * (v[i1] - v[i0])
+    a = 1.0 - np.exp(-(tt - t_clear) / opts.tau)
+    d = np.diff(tt)
+    q = np.zeros(len(tt))           # trapezoid weights: Σ q_j f_j = np.trapezoid(f, tt)
+    q[:-1] += 0.5 * d
+    q[1:] += 0.5 * d
+    c = (q * a / opts.T)[:, None]
+    gw = c * 2.0 * opts.alpha * (w - w.mean(axis=1, keepdims=True))
+    gv = c * 2.0 * (vv - v0) / v0 ** 2
+    for g, out in ((gw, dw), (gv, dv)):
+        np.add.at(out, i0, (1.0 - s)[:, None] * g)
+        np.add.at(out, i1, s[:, None] * g)
+    return dw, dv
+
+
 def compute_metric(t, omega, v, v0, t_clear: float, opts: MetricOptions,
                    stable: bool = True) -> MetricValue:
     """M, its parts and P from sampled speeds ``omega`` (time × gen) and bus voltage
@@ -36,24 +83,10 @@ def compute_metric(t, omega, v, v0, t_clear: float, opts: MetricOptions,
     """
     t = np.asarray(t)
     t_end = t_clear + opts.T
-    start = int(np.searchsorted(t, t_clear, side="right")) - 1
-    start = max(start, 0)
-    stop = int(np.searchsorted(t, t_end, side="left"))
-    tt = t[start:stop + 1].astype(float)
-    w = omega[start:stop + 1]
-    vv = v[start:stop + 1]
-    if len(tt) > 1 and tt[0] < t_clear:     # no sample at tf: start the window there
-        s = (t_clear - tt[0]) / (tt[1] - tt[0])
-        w = np.concatenate([(w[0] + s * (w[1] - w[0]))[None], w[1:]])
-        vv = np.concatenate([(vv[0] + s * (vv[1] - vv[0]))[None], vv[1:]])
-        tt = np.concatenate([[t_clear], tt[1:]])
+    tt, i0, i1, s = window_nodes(t, t_clear, opts.T)
+    w = omega[i0] + s[:, None] * (omega[i1] - omega[i0])
+    vv = v[i0] + s[:, None] * (v[i1] - v[i0])
     complete = t[-1] >= t_end - 1e-9
-    if len(tt) and tt[-1] > t_end:      # cut the last interval at tf + T
-        k = len(tt) - 1
-        s = (t_end - tt[k - 1]) / (tt[k] - tt[k - 1])
-        w = np.concatenate([w[:k], (w[k - 1] + s * (w[k] - w[k - 1]))[None]])
-        vv = np.concatenate([vv[:k], (vv[k - 1] + s * (vv[k] - vv[k - 1]))[None]])
-        tt = np.concatenate([tt[:k], [t_end]])
     a = 1.0 - np.exp(-(tt - t_clear) / opts.tau)
     fw = opts.alpha * np.sum((w - w.mean(axis=1, keepdims=True)) ** 2, axis=1) * a
     fv = np.sum(((vv - v0) / v0) ** 2, axis=1) * a

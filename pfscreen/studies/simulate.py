@@ -75,6 +75,7 @@ class SimulationResult:
     wall_s: float = 0.0
     names: dict = field(default_factory=dict)   # generators, buses, branches, branch_from, branch_to
     islands: list = field(default_factory=list)
+    trajectory: object = None      # the engine's Trajectory with every state (run(states=True))
 
     @property
     def stable(self) -> bool:
@@ -141,10 +142,11 @@ class Simulator:
         self.system.set_gains(vec)
 
     def run(self, fault: Fault | None = None, t_end: float | None = None, gains=None, keep: bool = True,
-            events: list[Event] | None = None) -> SimulationResult:
+            events: list[Event] | None = None, states: bool = False) -> SimulationResult:
         """Simulate ``fault`` or a list of ``events`` (None: undisturbed) up to ``t_end``
         (default: the last event + the metric window). ``keep=False`` skips the output
-        arrays the metric does not need."""
+        arrays the metric does not need; ``states=True`` keeps the engine's trajectory
+        with every state (``SimulationResult.trajectory``: the adjoint needs it)."""
         wall = time.perf_counter()
         if gains is not None:
             self.set_gains(gains)
@@ -159,7 +161,7 @@ class Simulator:
         t_clear = max((e.t for e in events), default=case.fault_time)
         if t_end is None:
             t_end = t_clear + self.metric_options.T
-        tr = integrate(sysm, events, t_end, self.options)
+        tr = integrate(sysm, events, t_end, self.options, states=states)
         omega = tr.signals["OMEGA"]
         vmag = np.abs(tr.V)
         stable = tr.status == "ok"
@@ -176,7 +178,8 @@ class Simulator:
         else:
             p_branch = theta = pm = efd = np.empty((0, 0))
         res = SimulationResult(tr.status, tr.message, fault, t_clear, tr.t, tr.delta, omega, vmag, theta,
-                               p_branch, pm, efd, mv, spread, tr.stats, names=self._names, islands=tr.islands)
+                               p_branch, pm, efd, mv, spread, tr.stats, names=self._names, islands=tr.islands,
+                               trajectory=tr if states else None)
         res.wall_s = time.perf_counter() - wall
         return res
 
