@@ -274,12 +274,12 @@ def _unit_buffers(system):
     return UN[:7] + (np.zeros_like(sig), UN[8], g, j, UN[11])
 
 
-def gains_gradient(system, traj, T, dJw: np.ndarray, dJv: np.ndarray, k_stop: int = 0) -> tuple[np.ndarray, dict]:
+def gains_gradient(system, traj, dJw: np.ndarray, dJv: np.ndarray, k_stop: int = 0) -> tuple[np.ndarray, dict]:
     """dJ/dλ for J with ∂J/∂OMEGA = dJw (points × units) and ∂J/∂|V| = dJv (points × buses)
-    along ``traj`` (engine.simulation.integrate with states=True) run through the
-    topologies ``T`` (prepare_topologies' last item). The system's topology and modes are
+    along ``traj`` (engine.simulation.integrate with states=True: every state, the
+    topology segment of each point and the segments' arrays). The system's topology and modes are
     reset afterwards. Returns (gradient, statistics)."""
-    if traj.x is None or traj.seg is None:
+    if traj.x is None or traj.segment is None:
         raise ValueError("the trajectory must be recorded with states=True")
     nb, nx = system.nb, system.nx
     n = len(traj.t)
@@ -289,8 +289,8 @@ def gains_gradient(system, traj, T, dJw: np.ndarray, dJv: np.ndarray, k_stop: in
     Z[:, nx + 1::2] = traj.V.imag
     grad = np.zeros(len(system.m_lam))
     stats = np.zeros(3, np.int64)
-    _, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, _, _ = T
-    ok = backward(Z, np.ascontiguousarray(traj.t), np.ascontiguousarray(traj.seg, dtype=np.int64), int(k_stop),
+    _, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, _, _ = traj.topology
+    ok = backward(Z, np.ascontiguousarray(traj.t), np.ascontiguousarray(traj.segment, dtype=np.int64), int(k_stop),
                   T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, system.FAM, _unit_buffers(system),
                   _unit_buffers(system), _unit_buffers(system), system.NET, system.MON, system.LU, system.EL,
                   _mode_index(system), np.ascontiguousarray(dJw, dtype=float),

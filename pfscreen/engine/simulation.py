@@ -33,7 +33,8 @@ class Trajectory:
     branch_on: np.ndarray | None = None             # time × branch status (bool)
     stats: dict = field(default_factory=dict)
     x: np.ndarray | None = None                     # time × state (with states=True)
-    seg: np.ndarray | None = None                   # time: topology index (0, then after each event group)
+    segment: np.ndarray | None = None               # time: topology segment of each point (0 before any event)
+    topology: tuple | None = None                   # the stacked topology arrays of every segment (run_segments')
 
 
 def _hold_tripped(sigs: dict, alive: np.ndarray) -> None:
@@ -130,4 +131,4 @@ def integrate(system, events: list, t_end: float, opts: Options | None = None, s
     return Trajectory(rec_t[:n].copy(), rec_z[:n, :ng].copy(), Vr + 1j * Vi, sigs,
                       alive, status, message, t_unst, islands,
                       np.array([tp.branch_on for tp in topos])[sg], st,
-                      rec_z[:n, ng + 2 * nb:].copy() if states else None, sg.copy())
+                      rec_z[:n, ng + 2 * nb:].copy() if states else None, sg.copy(), T)

@@ -133,6 +133,8 @@ def _run_task(task: tuple) -> dict:
             return _task_sim(*task[1:])
         if kind == "cct":
             return _task_cct(*task[1:])
+        if kind == "grad":
+            return _task_grad(*task[1:])
         if kind == "crash":          # for tests of crash isolation
             os._exit(13)
         raise ValueError(f"unknown task kind {kind!r}")
@@ -154,6 +156,22 @@ def _task_sim(scale, bus, duration, x, gains, keep=False, t_end=None):
     if keep:
         out["trajectory"] = res
     return out
+
+
+def grad_task(scale: float, bus: int, duration: float, x, gains) -> tuple:
+    """The task of one fault simulation with the exact gradient of its penalty (adjoint):
+    the result is the simulation summary plus ``gradient`` (dP/dλ) and ``gradient_metric``
+    (dM/dλ), lists in the case's gain order (zero where P is capped)."""
+    return ("grad", float(scale), bus, float(duration), x, tuple(map(float, gains)))
+
+
+def _task_grad(scale, bus, duration, x, gains):
+    from pfscreen.studies.gradients import penalty_gradient
+    from pfscreen.studies.simulate import Fault
+    sim = _simulator(scale)
+    g = penalty_gradient(sim, Fault(bus, duration, x=x), gains=np.asarray(gains, dtype=float))
+    return dict(g.summary, gradient=g.d_penalty.tolist(), gradient_metric=g.d_metric.tolist(),
+                adjoint=g.stats)
 
 
 def _task_cct(scale, bus, x, gains, start, tol, max_duration):
@@ -225,7 +243,12 @@ def _load_kernels(case, options, metric) -> None:
             _PREBUILT[id(case)] = Simulator(case, options, metric)
         if not _KERNELS_LOADED:
             # a short fault touches every kernel entry a task uses (events, outputs)
-            Simulator(case).run(Fault(case.buses[0].key, 0.01), t_end=case.fault_time + 0.03, keep=True)
+            sim = Simulator(case)
+            res = sim.run(Fault(case.buses[0].key, 0.01), t_end=case.fault_time + 0.03, keep=True, states=True)
+            if len(sim.system.m_lam):         # the adjoint's entries too (gradient tasks)
+                import numpy as _np
+                from pfscreen.engine.adjoint import gains_gradient
+                gains_gradient(sim.system, res.trajectory, _np.zeros_like(res.omega), _np.zeros_like(res.v))
             _KERNELS_LOADED = True
     except Exception:  # noqa: BLE001 - only a warm-up; the workers report real errors
         _PREBUILT.pop(id(case), None)

@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pfscreen.engine.adjoint import gains_gradient
-from pfscreen.engine.simulation import prepare_topologies
 from pfscreen.studies.metrics import metric_gradient, normalize_summary, run_status
 
 
@@ -62,18 +61,15 @@ def penalty_gradient(sim, fault=None, *, events=None, gains=None, t_end=None, fu
     if status != "ok":
         return PenaltyGradient(status, m_bar, float(summary.get("metric", np.nan)), zero, zero.copy(), True, summary,
                                {}, time.perf_counter() - wall, fwd)
-    all_events = (fault.events(sim.case) if fault is not None else []) + list(events or [])
-    t_stop = float(res.t[-1])
-    T = prepare_topologies(sysm, all_events, t_stop)[3]
     on = tr.alive.all(axis=0)
     dw_on, dv = metric_gradient(res.t, res.omega[:, on], res.v, np.abs(sysm.pf.V), res.t_clear, sim.metric_options)
     dw = np.zeros_like(res.omega)
     dw[:, on] = dw_on
     k_stop = 0
     if not full:
-        jumps = np.flatnonzero(np.diff(tr.seg) != 0)
+        jumps = np.flatnonzero(np.diff(tr.segment) != 0)
         k_stop = int(jumps[0]) if len(jumps) else 0
-    dM, st = gains_gradient(sysm, tr, T, dw, dv, k_stop)
+    dM, st = gains_gradient(sysm, tr, dw, dv, k_stop)
     M = res.metric.metric
     capped = not M < m_bar
     dP = zero if capped else dM.copy()

@@ -2,10 +2,13 @@
 
 Variables: one gain per (generator, monitored branch) pair, in case order, within
 bounds (default ±DEFAULT_BOUND). Method: scipy's ``trust-constr``, whose bounds make it
-an interior-point (barrier) trust-region method, with a BFGS Hessian and gradients by
-forward differences. Every evaluation at a new λ runs the base simulations of the
-active contingencies together with all their perturbed copies in one pool batch, so
-the workers stay busy and the gradient is ready when the method asks for it.
+an interior-point (barrier) trust-region method, with a quasi-Newton Hessian (dense BFGS
+up to ``DENSE_HESSIAN_MAX`` gains, limited-memory BFGS beyond: ``studies/quasi_newton.py``).
+Gradients (``gradient``): ``adjoint`` (default) — one run per active contingency returns
+its penalty and the exact dP/dλ (``studies/gradients.py``: about 2-3 simulations' cost
+whatever the number of gains), in one pool batch; ``fd`` — forward differences, the base
+simulations of the active contingencies and all their perturbed copies (one per gain)
+in one pool batch.
 
 Kinks. P_sys = Σ max(0, P_i - P̄_i) has a kink at each threshold and P = min(M, M̄)
 one at the cap. The method minimizes a smooth surrogate instead,
@@ -40,14 +43,17 @@ from scipy.optimize import BFGS, Bounds, minimize
 from pfscreen import limits
 from pfscreen.case import Case
 from pfscreen.io.contingencies import ContingencySet
-from pfscreen.run.pool import Pool, sim_task
+from pfscreen.run.pool import Pool, grad_task, sim_task
 from pfscreen.studies.metrics import p_sys as system_penalty
 from pfscreen.studies.metrics import penalty_of, run_status
+from pfscreen.studies.quasi_newton import LBFGS
 
 CCT_MAX = 2.0      # s: the CCT bisection's search limit (as screening)
 
 DEFAULT_BOUND = 5.0
 EPS = 0.05
+DENSE_HESSIAN_MAX = 200     # gains: dense BFGS up to this, L-BFGS beyond
+GRADIENTS = ("adjoint", "fd")
 
 
 class _Feasible(Exception):
@@ -63,6 +69,14 @@ class OptimizeOptions:
     cont_step: float = 0.02        # continuation: duration increment, s
     cont_min_step: float = 0.0025  # smallest increment before giving up, s
     cct_tol: float = 1e-3
+    gradient: str = "adjoint"      # adjoint (exact, one run per contingency) or fd (one run per gain)
+    hessian: str = "auto"          # auto, bfgs (dense), lbfgs (limited memory)
+
+    def __post_init__(self):
+        if self.gradient not in GRADIENTS:
+            raise ValueError(f"gradient must be one of {', '.join(GRADIENTS)}, got {self.gradient!r}")
+        if self.hessian not in ("auto", "bfgs", "lbfgs"):
+            raise ValueError(f"hessian must be auto, bfgs or lbfgs, got {self.hessian!r}")
 
 
 @dataclass
@@ -74,6 +88,8 @@ class OptimizeResult:
     iterations: int = 0
     simulations: int = 0
     gradient_evaluations: int = 0
+    adjoint_runs: int = 0          # simulations that also ran the adjoint sweep (counted in simulations)
+    gradient: str = "adjoint"
     rounds: list = field(default_factory=list)
     history: list = field(default_factory=list)
     final_screen: object = None
@@ -83,7 +99,8 @@ class OptimizeResult:
     def summary(self) -> dict:
         return {"p_sys": self.p_sys, "converged": self.converged, "stop_reason": self.stop_reason,
                 "gains": self.gains, "iterations": self.iterations, "simulations": self.simulations,
-                "gradient_evaluations": self.gradient_evaluations, "rounds": self.rounds,
+                "gradient_evaluations": self.gradient_evaluations, "gradient": self.gradient,
+                "adjoint_runs": self.adjoint_runs, "rounds": self.rounds,
                 "max_duration_reached": self.max_duration, "wall_s": self.wall_s}
 
 
@@ -101,6 +118,7 @@ class Optimizer:
         self.m_bar = pool.metric.m_bar
         self.sims = 0
         self.grads = 0
+        self.adjoints = 0
         self.iterations = 0
         self.history: list[dict] = []
         self.on_iteration = on_iteration or (lambda rec: None)
@@ -144,9 +162,14 @@ class Optimizer:
             if self.sims >= self.o.max_simulations:
                 raise _Budget()
             lam = np.clip(np.asarray(lam, float), lo, hi)
-            # the base point first: if it is feasible, no gradient is needed
-            out0 = self.pool.map(self._tasks(lam, active, durations))
+            adjoint = self.o.gradient == "adjoint"
+            # fd: the base point first (if it is feasible, no gradient is needed); adjoint:
+            # each run returns its penalty and gradient together
+            out0 = self.pool.map(self._grad_tasks(lam, active, durations) if adjoint
+                                 else self._tasks(lam, active, durations))
             self.sims += len(out0)
+            if adjoint:
+                self.adjoints += len(out0)
             P0 = np.array([penalty_of(r, self.m_bar) for r in out0])
             status0 = [run_status(r)[0] for r in out0]
             p_sys = system_penalty(P0, thr)
@@ -163,12 +186,20 @@ class Optimizer:
                 self.history.append(rec)
                 self.on_iteration(rec)
                 raise _Feasible()
+            w = 1.0 / (1.0 + np.exp(-r / EPS))          # d softplus / dr
+            if adjoint:
+                G = np.array([r_.get("gradient") or np.zeros(n) for r_ in out0], float).reshape(len(active), n)
+                g = (w / thr) @ G
+                self.grads += 1
+                self.history.append(rec)
+                self.on_iteration(rec)
+                cache[key] = (f, g)
+                return f, g
             # all forward perturbations in one batch (backward at the upper bound)
             pts = [lam + h * e if lam[k] + h <= hi else lam - h * e for k, e in enumerate(np.eye(n))]
             out = self.pool.map([t for p in pts for t in self._tasks(p, active, durations)])
             self.sims += len(out)
             P = np.array([penalty_of(x, self.m_bar) for x in out]).reshape(n, len(active))
-            w = 1.0 / (1.0 + np.exp(-r / EPS))          # d softplus / dr
             g = np.empty(n)
             for k in range(n):
                 step = pts[k][k] - lam[k]
@@ -192,10 +223,16 @@ class Optimizer:
         except _Budget:
             return best["lam"], False, "simulation budget"
 
+    def _grad_tasks(self, lam, idx, durations):
+        c = self.cset.items
+        return [grad_task(self.case.scale, c[i].bus, durations[i], c[i].x, lam) for i in idx]
+
     def _minimize(self, evaluate, lam0, lo, hi, n):
         """scipy's trust-constr: with bounds it runs its interior-point (barrier) algorithm."""
+        kind = self.o.hessian if self.o.hessian != "auto" else ("bfgs" if n <= DENSE_HESSIAN_MAX else "lbfgs")
         minimize(lambda x: evaluate(x)[0], np.clip(lam0, lo, hi), jac=lambda x: evaluate(x)[1],
-                 method="trust-constr", hess=BFGS(), bounds=Bounds(lo * np.ones(n), hi * np.ones(n)),
+                 method="trust-constr", hess=BFGS() if kind == "bfgs" else LBFGS(),
+                 bounds=Bounds(lo * np.ones(n), hi * np.ones(n)),
                  options={"maxiter": self.o.max_iterations, "initial_tr_radius": 0.5,
                           "gtol": 1e-10, "xtol": 1e-8, "verbose": 0})
 
@@ -227,7 +264,8 @@ class Optimizer:
         p_sys = system_penalty(P, self.thr)
         ok = converged and p_sys == 0.0
         return OptimizeResult(dict(zip(self.names, map(float, lam))), ok, p_sys, "P_sys = 0" if ok else reason,
-                              self.iterations, self.sims, self.grads, rounds, self.history,
+                              self.iterations, self.sims, self.grads, self.adjoints, self.o.gradient, rounds,
+                              self.history,
                               (P, st), max_dur, time.perf_counter() - self.t0)
 
     def _continuation(self, lam, active, targets, P, rnd):
