@@ -203,11 +203,15 @@ def metric_options(case, alpha, T, tau, m_bar):
                    tau=m.tau if tau is None else tau, m_bar=m.m_bar if m_bar is None else m_bar)
 
 
-def prepare_case(case_name, gains_file, scale):
-    """Load a case, apply --scale and --gains; returns (case, gains dict or None)."""
+def prepare_case(case_name, gains_file, scale, gains_for=None):
+    """Load a case, apply --scale, --gains-for (the default feedback on the units selected)
+    and --gains; returns (case, gains dict or None)."""
     from pfscreen.case import load_case
     from pfscreen.io.gains import load_gains
     case = load_case(case_name)
+    if gains_for:
+        from pfscreen.case.feedback import GainSelection, default_feedback
+        case = default_feedback(case, GainSelection.parse(gains_for))
     if scale is not None:
         limits.positive("--scale", scale, hi=limits.MAX_SCALE)
         case = case.scaled(scale)

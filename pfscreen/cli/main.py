@@ -231,6 +231,11 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
               help="Objective evaluations per optimization stage.")
 @click.option("--max-simulations", type=int, default=20000, show_default=True, help="Simulation budget.")
 @click.option("--fd-step", type=float, default=5e-3, show_default=True, help="Finite-difference step on λ.")
+@click.option("--gradient", type=click.Choice(["adjoint", "fd"]), default="adjoint", show_default=True,
+              help="Gradients: exact (adjoint, one run per contingency) or forward differences (one run per gain).")
+@click.option("--gains-for", "gains_for", multiple=True, metavar="SEL",
+              help="Add the default feedback (docs/gradients.md) to the units selected: area=A[,B], kv>=KV, "
+                   "kv<=KV, kv=LO-HI, gen=NAME[,NAME] (repeatable: all must hold); units with feedback keep it.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="HDF5 result file (gains YAML beside it).")
 @click.option("--gains-out", type=click.Path(dir_okay=False), help="Gains YAML to write (default OUT.gains.yaml).")
 @click.option("--overwrite", is_flag=True, help="Replace existing output files (the result and the gains YAML).")
@@ -238,7 +243,7 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
 @common_case_options
 @guarded
 def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, max_simulations, fd_step,
-             output, gains_out, overwrite, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json):
+             gradient, gains_for, output, gains_out, overwrite, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json):
     """Optimize the power-flow feedback gains until P_sys = 0 (exit 3 if not reached)."""
     from pfscreen.io.gains import write_gains
     from pfscreen.engine.system import System
@@ -253,7 +258,7 @@ def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, m
     if gains_file and warm_start:
         raise InputError("give --gains or --warm-start, not both", None, "--warm-start")
     check_output(output)
-    case, _ = prepare_case(case_name, gains_file or warm_start, scale)
+    case, _ = prepare_case(case_name, gains_file or warm_start, scale, gains_for)
     if not case.gain_names():
         raise InputError("the case has no monitored branches, so there are no gains to optimize", case.file,
                          "generators[].feedback")
@@ -271,9 +276,9 @@ def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, m
     if np.any(lam0 < lo) or np.any(lam0 > hi):
         raise InputError(f"the starting gains lie outside the bounds {lo:g}:{hi:g}", None, "--bounds")
     oo = OptimizeOptions(bounds=(lo, hi), fd_step=fd_step, max_iterations=max_iterations,
-                         max_simulations=max_simulations)
+                         max_simulations=max_simulations, gradient=gradient)
     options = {"step": step, "scale": case.scale, "metric": mopts.__dict__, "initial_gains": case.gains(),
-               "warm_start": warm_start, "bounds": [lo, hi], "fd_step": fd_step,
+               "warm_start": warm_start, "bounds": [lo, hi], "fd_step": fd_step, "gradient": gradient,
                "max_iterations": max_iterations, "max_simulations": max_simulations}
     quiet = quiet or not sys.stderr.isatty()
     names = case.gain_names()
@@ -342,13 +347,19 @@ def _load_faults(faults_name, case, hint=" (calibrate them with screen --calibra
 @click.option("--bounds", default=None, metavar="LO:HI", help="Bounds on every gain (default -5:5).")
 @click.option("--max-iterations", type=int, default=60, show_default=True)
 @click.option("--max-simulations", type=int, default=20000, show_default=True, help="Budget per re-optimization.")
+@click.option("--gradient", type=click.Choice(["adjoint", "fd"]), default="adjoint", show_default=True,
+              help="Gradients: exact (adjoint, one run per contingency) or forward differences (one run per gain).")
+@click.option("--gains-for", "gains_for", multiple=True, metavar="SEL",
+              help="Add the default feedback (docs/gradients.md) to the units selected: area=A[,B], kv>=KV, "
+                   "kv<=KV, kv=LO-HI, gen=NAME[,NAME] (repeatable: all must hold); units with feedback keep it.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="HDF5 result file.")
 @click.option("--overwrite", is_flag=True)
 @click.option("--resume", is_flag=True, help="Continue an interrupted sweep in -o.")
 @click.option("-q", "--quiet", is_flag=True)
 @common_case_options
 @guarded
-def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_iterations, max_simulations, output,
+def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_iterations, max_simulations, gradient,
+               gains_for, output,
                overwrite, resume, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json):
     """Grow the load and re-optimize the gains whenever a margin is hit (the paper's Fig. 7)."""
     from pfscreen.engine.integrator import Options
@@ -367,15 +378,17 @@ def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_ite
         raise InputError("--resume needs the output file (-o) of the run to finish", None, "--resume")
     check_output(output)
     svals = parse_scales(scales)
-    case, _ = prepare_case(case_name, gains_file or warm_start, None)
+    case, _ = prepare_case(case_name, gains_file or warm_start, None, gains_for)
     cset = _load_faults(faults_name, case, "")
     lo, hi = parse_bounds(bounds) if bounds else (-DEFAULT_BOUND, DEFAULT_BOUND)
-    oo = OptimizeOptions(bounds=(lo, hi), max_iterations=max_iterations, max_simulations=max_simulations)
+    oo = OptimizeOptions(bounds=(lo, hi), max_iterations=max_iterations, max_simulations=max_simulations,
+                         gradient=gradient)
     mopts = metric_options(case, alpha, T, tau, m_bar)
     limits.check_case(case, mopts, step, max([c.duration for c in cset] + [CCT_MAX]))
     lam0 = list(case.gains().values())
     options = {"scales": scales, "step": step, "metric": mopts.__dict__, "initial_gains": case.gains(),
-               "bounds": [lo, hi], "max_iterations": max_iterations, "max_simulations": max_simulations}
+               "bounds": [lo, hi], "max_iterations": max_iterations, "max_simulations": max_simulations,
+               "gradient": gradient}
     quiet = quiet or not sys.stderr.isatty()
     prog = Progress(len(svals), "load sweep", quiet)
     rf = None

@@ -112,6 +112,26 @@ def _branch_p(z, nx, m, MON):
 
 
 @njit(cache=True)
+def _held(jl, F, UN, mask):
+    """mask[i] = the differential state i is held at a limit (its applied derivative and
+    its Jacobian row are exactly zero: a non-windup limit's lock, whose UPDATE puts the
+    state onto the limit, so it no longer depends on anything before)."""
+    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg) = UN
+    L = jl.shape[2]
+    for u in range(u_bus.shape[0]):
+        x0, ns = u_xs[u], u_ns[u]
+        for r in range(ns):
+            i = x0 + r
+            h = u_alive[u] != 0.0 and not x_alg[i] and F[i] == 0.0
+            if h:
+                for j in range(L):
+                    if jl[u, r, j] != 0.0:
+                        h = False
+                        break
+            mask[i] = h
+
+
+@njit(cache=True)
 def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, FAM, UNa, UNb, UNc, NET, MON,
              LU, EL, mode_idx, dJw, dJv, grad, stats):
     """The adjoint sweep from the last point down to point k_stop + 1 (contributions of the
@@ -134,6 +154,7 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, F
     mu = np.zeros(N)
     mu_next = np.zeros(N)
     F = np.empty(N)
+    F_p = np.empty(N)
     zc = np.empty(max(1, FAM[6][-1] + NET[9].shape[0] + NET[10].shape[0]))
     zbuf = np.empty(N)
     modes_cur = np.empty(nmode)
@@ -141,6 +162,8 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, F
     dp_k = np.zeros(nm)
     dp_p = np.zeros(nm)
     Pn, Pc, Xb = UNa, UNb, UNc
+    held_k = np.zeros(nx, np.bool_)      # states the UPDATE at z_k put onto a limit (D_k = 0 there)
+    held_j = np.zeros(nx, np.bool_)      # the same at the start of the jump after z_k
     next_kind = 0
     c_next = 0.0
     cur_seg = -1
@@ -161,7 +184,7 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, F
                 dead_u = alive_n[u] == 0.0
                 for r in range(ns):
                     i = x0 + r
-                    if dead_u or not x_alg[i]:
+                    if dead_u or (not x_alg[i] and not (next_kind == JUMP and held_j[i])):
                         mu[i] += mu_next[i]
                 if next_kind == TRAP and not dead_u:
                     for r in range(ns):
@@ -179,7 +202,7 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, F
                             mu[nx + 2 * b + 1] += m * jl[u, r, ns + 2 * q + 1]
         # ---- the modes of step k (decided at z_{k-1}) and the Jacobian there -----------
         zbuf[:] = Z[k - 1]
-        evaluate(zbuf, F, UPDATE | JAC | DPCOL, FAM, Pc, NET, MON, zc)
+        evaluate(zbuf, F_p, UPDATE | JAC | DPCOL, FAM, Pc, NET, MON, zc)
         stats[1] += 1
         for q in range(nmode):
             modes_cur[q] = fb[mode_idx[q]]
@@ -219,6 +242,11 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, F
             if v > 0.0:
                 mu[nx + 2 * b] += w * vr / v
                 mu[nx + 2 * b + 1] += w * vi / v
+        # the recorded z_k is the converged point with its held states put onto their limits
+        if k < K:
+            for i in range(nx):
+                if held_k[i]:
+                    mu[i] = 0.0
         # ---- A_kᵀ μ_k = rhs -------------------------------------------------------------
         if not build_and_factor(c, Z[k], Cu, NET, LU, EL):
             return False
@@ -248,6 +276,16 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, F
             acc += (mu[nx + 2 * b] * gc[S_ITR, u, Le] + mu[nx + 2 * b + 1] * gc[S_ITI, u, Le]) * u_kb[u] * dp_k[mm]
             grad[mm] -= acc
         stats[0] += 1
+        # ---- the limits put onto at z_{k-1} (D_{k-1}), and at the start of the jump -------
+        _held(Pc[10], F_p, UNa, held_k)
+        if jump:
+            held_j[:] = held_k
+            _load_topology(seg[k - 1], T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, UNa, NET, MON)
+            cur_seg = seg[k - 1]
+            zbuf[:] = Z[k - 1]
+            evaluate(zbuf, F_p, UPDATE | JAC | DPCOL, FAM, Xb, NET, MON, zc)
+            stats[1] += 1
+            _held(Xb[10], F_p, UNa, held_k)
         # ---- next (earlier) step ---------------------------------------------------------
         mu, mu_next = mu_next, mu
         next_kind = JUMP if jump else TRAP

@@ -1,0 +1,213 @@
+"""Exact gradients of the penalty w.r.t. the feedback gains (discrete adjoint), the default
+gain selection for PSS/E cases, and the optimizer on exact gradients."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from pfscreen import load_case
+from pfscreen.case.feedback import GainSelection, default_feedback, monitored_bus
+from pfscreen.engine.adjoint import newton_solve_t
+from pfscreen.engine.events import Event
+from pfscreen.engine.integrator import Options
+from pfscreen.engine.kernels import build_and_factor, evaluate, newton_solve
+from pfscreen.errors import InputError
+from pfscreen.io.contingencies import load_contingencies
+from pfscreen.models.base import JAC, UPDATE
+from pfscreen.studies.gradients import penalty_gradient
+from pfscreen.studies.optimization import OptimizeOptions, optimize
+from pfscreen.studies.simulate import Fault, Simulator
+from tests.psse_support import shared_case
+
+TIGHT = Options(tol=1e-12)      # Newton converged to round-off: central differences see the discrete map
+LAM11 = np.array([0.1, -0.2, 0.3, 0.05, -0.1, 0.2, 0.15])
+
+
+def central(sim, lam, h=1e-5, **run):
+    """Central differences of M, one gain at a time."""
+    out = np.zeros(len(lam))
+    for i in range(len(lam)):
+        e = np.zeros(len(lam))
+        e[i] = h
+        mp = sim.run(gains=lam + e, keep=False, **run).metric.metric
+        mm = sim.run(gains=lam - e, keep=False, **run).metric.metric
+        out[i] = (mp - mm) / (2 * h)
+    return out
+
+
+def rel_err(a, b):
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+
+@pytest.fixture(scope="module")
+def sim11():
+    return Simulator(load_case("ieee11"), TIGHT)
+
+
+def test_transposed_newton_solve(sim11):
+    """newton_solve_t solves with the transpose of the matrix newton_solve solves with."""
+    s = sim11.system
+    s.reset()
+    z = s.z0.copy()
+    z[s.nx:] *= 0.97                  # off the equilibrium: every block non-trivial
+    s.set_gains(LAM11)
+    evaluate(z, np.zeros(s.N), UPDATE | JAC, s.FAM, s.UN, s.NET, s.MON, np.zeros(s.zc_n))
+    assert build_and_factor(0.005, z, s.UN, s.NET, s.LU, s.EL)
+    Ainv = np.empty((s.N, s.N))
+    for j in range(s.N):
+        e = np.zeros(s.N)
+        e[j] = 1.0
+        newton_solve(e, s.UN, s.LU, s.EL, s.nx)
+        Ainv[:, j] = e
+    rhs = np.random.default_rng(1).normal(size=s.N)
+    mu = rhs.copy()
+    newton_solve_t(mu, s.UN, s.LU, s.EL, s.nx)
+    np.testing.assert_allclose(mu, Ainv.T @ rhs, rtol=1e-10, atol=1e-12)
+    s.set_gains(np.zeros(len(LAM11)))
+    s.reset()
+
+
+@pytest.mark.parametrize("bus,duration", [(4, 0.10), (7, 0.15), (9, 0.24)])
+def test_adjoint_matches_central_differences_ieee11(sim11, bus, duration):
+    f = Fault(bus=bus, duration=duration)
+    g = penalty_gradient(sim11, f, gains=LAM11)
+    assert g.status == "ok" and not g.capped
+    assert g.stats["adjoint_steps"] > 0
+    fd = central(sim11, LAM11, fault=f)
+    assert rel_err(g.d_metric, fd) <= 1e-5, (g.d_metric, fd)
+    np.testing.assert_array_equal(g.d_penalty, g.d_metric)
+
+
+def test_adjoint_through_a_unit_trip(sim11):
+    """A fault cleared, then G4 tripped: its gain acts only before the trip."""
+    ev = [Event(1.6, "trip", "G4")]
+    f = Fault(bus=5, duration=0.1)
+    g = penalty_gradient(sim11, f, events=ev, gains=LAM11)
+    assert g.status == "ok"
+    fd = central(sim11, LAM11, fault=f, events=ev)
+    assert rel_err(g.d_metric, fd) <= 1e-5, (g.d_metric, fd)
+
+
+def test_full_sweep_equals_sweep_from_the_first_event(sim11):
+    """Before the fault the feedback is zero: stopping the sweep there changes nothing."""
+    f = Fault(bus=6, duration=0.1)
+    a = penalty_gradient(sim11, f, gains=LAM11)
+    b = penalty_gradient(sim11, f, gains=LAM11, full=True)
+    assert b.stats["adjoint_steps"] > a.stats["adjoint_steps"]
+    np.testing.assert_allclose(a.d_metric, b.d_metric, rtol=1e-9, atol=1e-15)
+
+
+def test_deterministic(sim11):
+    f = Fault(bus=8, duration=0.12)
+    a = penalty_gradient(sim11, f, gains=LAM11)
+    b = penalty_gradient(sim11, f, gains=LAM11)
+    np.testing.assert_array_equal(a.d_penalty, b.d_penalty)
+    assert a.penalty == b.penalty
+
+
+def test_unstable_and_capped_have_zero_gradient(sim11):
+    g = penalty_gradient(sim11, Fault(bus=7, duration=0.6), gains=np.zeros(7))
+    assert g.status == "unstable" and g.capped and g.penalty == sim11.metric_options.m_bar
+    assert not g.d_penalty.any()
+    # stable but M above the cap: P = M̄, dP/dλ = 0, dM/dλ still computed
+    capped = Simulator(load_case("ieee11"), TIGHT, replace(load_case("ieee11").metric, m_bar=1e-4))
+    g = penalty_gradient(capped, Fault(bus=4, duration=0.1), gains=LAM11)
+    assert g.status == "ok" and g.capped and g.penalty == 1e-4
+    assert not g.d_penalty.any() and np.abs(g.d_metric).max() > 0
+
+
+def test_adjoint_optimizer_reaches_zero_with_fewer_simulations():
+    cs = load_contingencies("ieee11-faults")
+    cs = replace(cs, items=tuple(c for c in cs if c.bus in (7, 8, 9)))
+    case = load_case("ieee11").scaled(1.1)
+    ra = optimize(case, cs, jobs=1, opts=OptimizeOptions(gradient="adjoint"))
+    rf = optimize(case, cs, jobs=1, opts=OptimizeOptions(gradient="fd"))
+    assert ra.converged and ra.p_sys == 0.0 and rf.converged and rf.p_sys == 0.0
+    assert ra.adjoint_runs > 0 and rf.adjoint_runs == 0
+    assert ra.simulations < rf.simulations
+    assert ra.summary()["gradient"] == "adjoint"
+
+
+def test_lbfgs_hessian_matches_bfgs_on_a_quadratic():
+    from scipy.optimize import Bounds, minimize
+
+    from pfscreen.studies.quasi_newton import LBFGS
+    rng = np.random.default_rng(3)
+    Q = rng.normal(size=(30, 30))
+    Q = Q @ Q.T + 30 * np.eye(30)
+    b = rng.normal(size=30)
+    r = minimize(lambda x: 0.5 * x @ Q @ x - b @ x, np.zeros(30), jac=lambda x: Q @ x - b, method="trust-constr",
+                 hess=LBFGS(), bounds=Bounds(-10 * np.ones(30), 10 * np.ones(30)), options={"gtol": 1e-9})
+    np.testing.assert_allclose(r.x, np.linalg.solve(Q, b), atol=1e-5)
+
+
+def test_gain_selection_parse():
+    s = GainSelection.parse(["area=1,3", "kv>=230"])
+    assert s.areas == {1, 3} and s.kv_min == 230 and s.admits("g", 1, 345) and not s.admits("g", 2, 345)
+    assert not s.admits("g", 1, 115)
+    s = GainSelection.parse("kv=100-200")
+    assert (s.kv_min, s.kv_max) == (100.0, 200.0)
+    assert GainSelection.parse("gen=a,b").generators == {"a", "b"}
+    with pytest.raises(InputError):
+        GainSelection.parse("zone=1")
+
+
+def test_default_feedback_keeps_explicit_feedback():
+    c = load_case("ieee11")
+    d = default_feedback(c)
+    assert d.gain_names() == c.gain_names()        # every ieee11 unit has feedback already
+
+
+@pytest.fixture(scope="module")
+def wecc():
+    from pfscreen.io.psse import read_psse
+    raw = shared_case("wecc240/240busWECC_2018_PSS_fixedshunt.raw")
+    dyr = shared_case("wecc240/240busWECC_2018_PSS_mod.dyr")
+    return read_psse(raw, dyr, unsupported="drop")[0]
+
+
+def test_default_gain_selection_wecc240(wecc):
+    c = default_feedback(wecc)
+    with_gov = [g for g in wecc.generators if g.in_service and g.machine is not None and g.governor is not None]
+    units = [g for g in c.generators if g.feedback]
+    assert len(with_gov) == 109 and len(units) == 103 and len(c.gain_names()) == 463
+    # every monitor sits at the unit's step-up HV bus, on an in-service line there
+    br = {b.name: b for b in c.branches}
+    for g in units:
+        hv = monitored_bus(c, g)
+        for m in g.feedback:
+            assert m.bus == hv and br[m.branch].in_service and hv in (br[m.branch].from_bus, br[m.branch].to_bus)
+    kv = {b.id: b.base_kv for b in c.buses}
+    hi = default_feedback(wecc, GainSelection.parse("kv>=500"))
+    assert 0 < len(hi.gain_names()) < 463
+    assert all(kv[m.bus] >= 500 for g in hi.generators for m in g.feedback)
+
+
+def test_adjoint_matches_central_differences_wecc240(wecc):
+    """A smooth run (no limit switches) of wecc240 with all 463 default gains: a directional
+    derivative and the largest components."""
+    c = default_feedback(wecc)
+    sim = Simulator(c, TIGHT)
+    n = len(sim.gain_names)
+    rng = np.random.default_rng(0)
+    lam = rng.normal(0, 0.05, n)
+    f = Fault(bus=WECC_SMOOTH_BUS, duration=0.05, x=WECC_SMOOTH_X)
+    g = penalty_gradient(sim, f, gains=lam)
+    assert g.status == "ok" and sim.run(f, gains=lam, keep=False).stats["located"] == 0
+    d = rng.normal(0, 1, n) / np.sqrt(n)
+    h = 3e-3
+    fd = (sim.run(f, gains=lam + h * d, keep=False).metric.metric
+          - sim.run(f, gains=lam - h * d, keep=False).metric.metric) / (2 * h)
+    assert abs(fd - g.d_metric @ d) <= 1e-5 * abs(fd)
+    for i in np.argsort(-np.abs(g.d_metric))[:2]:
+        e = np.zeros(n)
+        e[i] = 1e-3
+        fd = (sim.run(f, gains=lam + e, keep=False).metric.metric
+              - sim.run(f, gains=lam - e, keep=False).metric.metric) / 2e-3
+        assert abs(fd - g.d_metric[i]) <= 1e-5 * abs(fd)
+
+
+WECC_SMOOTH_BUS, WECC_SMOOTH_X = 1002, 0.02     # a bus fault through 0.02 pu: no limit switches
