@@ -46,11 +46,51 @@ sweep_s, sweep_simulations_per_s: the paper's whole load sweep (ieee11, faults 4
 0.24 s, 18 scales 0.5:1.35:0.05, every re-optimization) on 2 workers, with the pool
 utilization during it and the sweep's result (largest scales with λ = 0 and adaptive).
 
+dask_*: the Dask executor (--executor dask) against the local pool, both with 2 workers
+(a LocalCluster of 2 single-threaded processes; needs pip install '.[dask]'), rounds
+alternating local, dask, CPU probe. Small tasks: ieee11 fault simulations (the 6 faults
+of ieee11-faults at --dask-copies durations). Per executor: the total wall time of a
+fresh executor running the list (start-up included: the pool's fork and kernel loading,
+the cluster's start, the plugin and the workers' warm-up) and, on the started executor,
+the wall time of the same list again; overhead_ms_per_task = (wall · 2 - summed task
+time in the workers) / tasks on that second run: what the executor costs per task
+beyond the simulation (scheduling, transfer, idle workers at the end of the list).
+dask_batch_overhead_ms: the same on the Dask executor for fixed batch sizes (tasks per
+Dask task) and for the adaptive choice ("auto"). Large tasks: bus faults on ACTIVSg2000
+(/work/shared/cases/psse/activsg2000, read with read_psse(..., unsupported="drop") and
+init_limits "extend"; --large-tasks buses, 0.1 s), each a fresh executor, start-up
+included; dask_large_total_ratio = dask / local total time (target <= 1.1). The
+section's cpu_probe_speedup is measured in its own rounds.
+
 other_load_cpus: CPUs' worth of other work on the machine (other processes, the
 hypervisor's steal time): sampled for 1 s before starting ("start"), and during every
 screening and probe measurement as the CPU time /proc/stat counts minus what this script
 and its workers used ("median", "max" over the measurements). Above 0.25 a warning is
 printed: the parallel figures then depend on what the other work did at each moment.
+
+Large grids (``scripts/bench_grids.py``, each case in a fresh process; ``--grids only``
+runs just these, ``--grids none`` skips them): ieee11_7s (the ieee11 fault run to 7 s
+with its set-up), grid and grid_zip (the 2240-bus, 400-machine synthetic grid of
+``scripts/make_grid.py`` with constant-impedance, then half constant-current half
+constant-power loads: 7-s bolted fault at h = 0.01), scaling (the grid at 560 to 4480
+buses), machines (2240 buses with 200 and 600 machines), activsg2000 (10-s bus fault with
+TAMU's dynamics): µs per step (median and min),
+set-up, peak memory, and where the time goes (evaluate, Jacobian and factorization,
+network solve, the rest).
+n1 (``--n1 wecc240,activsg2000``; ``--n1-only`` skips the other sections): the full N-1
+line list of a shared PSS/E case (``pfscreen contingencies --kind lines``: a fault at each
+end of every line, 5-cycle clearing) screened with ``jobs`` workers (``--n1-jobs``, 2)
+through ``screen`` with its security criteria, from a fresh pool. ``--n1-sample N``
+screens N contingencies evenly spread over the list instead of all of them and
+extrapolates the total (``n1_<case>_full_s_estimate`` = list size / rate). Reported per
+case: contingencies listed and screened, wall time, contingencies per second, the
+per-simulation time inside the workers (median, 90th percentile, max), the pool's
+delivered parallelism (summed task time / wall), the CPU probe's speedup measured right
+after, and pool_efficiency = delivered parallelism / probe speedup; the set-up time (case
+read, list written and read back) is reported apart; the wall time includes the pool's
+start (workers forked after the power flow and models are built in the parent). ACTIVSg2000 is
+read with ``--unsupported drop --init-limits extend``; the case files are found in
+``$PFSCREEN_SHARED``, else ``<repo>/../shared``, else ``/work/shared``.
 
 A section that fails is reported on stderr and as null in the output; the other sections
 still run and the exit code is then 1.
@@ -346,6 +386,247 @@ def bench_sweep(repeats: int) -> dict:
 
 
 # ---------------------------------------------------------------------------------
+# N-1 line lists of the shared PSS/E cases
+
+N1_CASES = {
+    "wecc240": ("wecc240/240busWECC_2018_PSS_fixedshunt.raw", "wecc240/240busWECC_2018_PSS_mod.dyr", False),
+    "activsg2000": ("activsg2000/ACTIVSg2000.RAW", "activsg2000/ACTIVSg2000_dynamics.dyr", True),
+}
+
+
+def shared_dir():
+    """$PFSCREEN_SHARED, else <repo>/../shared, else /work/shared (None if none exists)."""
+    from pathlib import Path
+    repo = Path(__file__).resolve().parent.parent
+    for cand in (os.environ.get("PFSCREEN_SHARED"), repo.parent / "shared", "/work/shared"):
+        if cand and (Path(cand) / "cases" / "psse").is_dir():
+            return Path(cand)
+    return None
+
+
+def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float) -> dict:
+    import numpy as np
+
+    from pfscreen.io.contingencies import parse_contingencies
+    from pfscreen.io.psse import read_psse
+    from pfscreen.io.yamlio import read_yaml
+    from pfscreen.run.pool import Pool
+    from pfscreen.studies.criteria import Criteria
+    from pfscreen.studies.nminus1 import generate, to_yaml
+    from pfscreen.studies.screening import screen
+    shared = shared_dir()
+    if shared is None:
+        raise RuntimeError("shared/cases/psse not found (set PFSCREEN_SHARED)")
+    raw, dyr, extend = N1_CASES[name]
+    t0 = time.perf_counter()
+    case, _ = read_psse(shared / "cases" / "psse" / raw, shared / "cases" / "psse" / dyr, unsupported="drop")
+    if extend:
+        case = case.with_init_limits("extend")
+    n1 = generate(case, "lines", clearing=5.0)
+    cset = parse_contingencies(read_yaml(f"{name}-n1.yaml", to_yaml(n1, Criteria())))
+    n_all = len(cset)
+    if sample is not None and sample < n_all:
+        pick = np.unique(np.linspace(0, n_all - 1, sample).round().astype(int))
+        cset = dataclasses.replace(cset, items=tuple(cset.items[i] for i in pick))
+    n = len(cset)
+    task_s = []
+    pool = Pool(case, jobs=jobs)
+    from pfscreen.run.pool import _load_kernels
+    _load_kernels(case, pool.options, pool.metric)     # compiled kernels and the case's models, before the clock
+    c0 = _children_cpu()
+    with OtherLoad():
+        try:
+            pool.__enter__()
+            t_setup = time.perf_counter() - t0
+            t1 = time.perf_counter()
+            res = screen(case, cset, pool=pool, on_result=lambda k, r: task_s.append(r.get("task_s", math.nan)))
+            wall = time.perf_counter() - t1
+        finally:
+            _close(pool)
+    cpu = _children_cpu() - c0
+    probe_n = calibrate_probe(probe_s)
+    ctx = mp.get_context()
+    t_single = _run_probe(ctx, probe_n, 1)
+    t_par = _run_probe(ctx, probe_n, jobs) if jobs > 1 else t_single
+    probe = jobs * t_single / t_par if jobs > 1 else 1.0
+    ts = np.array(task_s)
+    delivered = float(np.nansum(ts) / wall)
+    counts = {}
+    for c in res.contingencies:
+        counts[c.status] = counts.get(c.status, 0) + 1
+    classes = {}
+    for c in res.contingencies:
+        classes[str(c.severity_class)] = classes.get(str(c.severity_class), 0) + 1
+    rate = n / wall
+    p = f"n1_{name}"
+    return {f"{p}_listed": n_all, f"{p}_screened": n, f"{p}_jobs": jobs, f"{p}_setup_s": t_setup,
+            f"{p}_wall_s": wall, f"{p}_per_s": rate, f"{p}_full_s_estimate": n_all / rate,
+            f"{p}_sim_s_median": float(np.nanmedian(ts)), f"{p}_sim_s_p90": float(np.nanpercentile(ts, 90)),
+            f"{p}_sim_s_max": float(np.nanmax(ts)), f"{p}_worker_cpu_s": cpu, f"{p}_parallelism": delivered,
+            f"{p}_cpu_probe_speedup": probe, f"{p}_pool_efficiency": delivered / probe if probe else None,
+            f"{p}_statuses": counts, f"{p}_severity_classes": classes,
+            f"{p}_failed": [f"{c.name}: {c.message}" for c in res.contingencies if c.status == "failed"][:5]}
+# the Dask executor against the local pool
+
+LARGE_CASE = "/work/shared/cases/psse/activsg2000"
+
+
+def _executor(case, kind: str, batch_size=None):
+    if kind == "local":
+        from pfscreen.run.pool import Pool
+        return Pool(case, jobs=2)
+    from pfscreen.run.cluster import DaskExecutor
+    return DaskExecutor(case, jobs=2, batch_size=batch_size)
+
+
+def _overhead_ms(ex, tasks, workers: int = 2) -> tuple[float, float, list]:
+    """Wall time of ``tasks`` on a started executor and the executor's cost per task (ms)."""
+    busy0 = ex.busy_s
+    with OtherLoad():
+        t0 = time.perf_counter()
+        out = ex.map(tasks)
+        wall = time.perf_counter() - t0
+    busy = ex.busy_s - busy0
+    return wall, (wall * workers - busy) / len(tasks) * 1e3, out
+
+
+def _fresh(case, kind: str, tasks) -> tuple[float, float, list]:
+    """(total wall time of a fresh executor running ``tasks``, its start-up part, results)."""
+    with OtherLoad():
+        t0 = time.perf_counter()
+        ex = _executor(case, kind)
+        ex.__enter__()
+        t_start = time.perf_counter() - t0
+        try:
+            out = ex.map(tasks)
+            total = time.perf_counter() - t0
+        finally:
+            if kind == "local":
+                _close(ex)
+            else:
+                ex.close()
+    return total, t_start, out
+
+
+def _penalties(out) -> list:
+    bad = [r for r in out if r.get("status") == "failed"]
+    if bad:
+        raise RuntimeError(f"{len(bad)} tasks failed, e.g. {bad[0].get('message')}")
+    return [r.get("penalty") for r in out]
+
+
+class _Rounds:
+    """Fresh executors of both kinds on one task list, round after round: their total and
+    start-up times, their results checked against the first run's, a CPU probe per round."""
+
+    def __init__(self, what: str, ctx, probe_n: int):
+        self.what, self.ctx, self.probe_n = what, ctx, probe_n
+        self.total = {"local": [], "dask": []}
+        self.start = {"local": [], "dask": []}
+        self.speedups: list = []
+        self.task_s: list = []         # mean time of a task in a worker, per run
+        self.ref = None
+
+    def check(self, kind: str, out) -> None:
+        p = _penalties(out)
+        if self.ref is None:
+            self.ref = p
+        elif p != self.ref:
+            raise RuntimeError(f"{self.what} {kind}: penalties differ from the first run's")
+
+    def fresh(self, case, kind: str, tasks) -> None:
+        total, t_start, out = _fresh(case, kind, tasks)
+        self.total[kind].append(total)
+        self.start[kind].append(t_start)
+        self.task_s.append(sum(r.get("task_s", 0.0) for r in out) / len(out))
+        self.check(kind, out)
+
+    def probe(self) -> None:
+        t1, t2 = _run_probe(self.ctx, self.probe_n, 1), _run_probe(self.ctx, self.probe_n, 2)
+        self.speedups.append(2.0 * t1 / t2)
+
+    def report(self, prefix: str) -> dict:
+        med = statistics.median
+        out = {}
+        for kind in ("local", "dask"):
+            out[f"{prefix}_{kind}_total_s"] = med(self.total[kind])
+            out[f"{prefix}_{kind}_startup_s"] = med(self.start[kind])
+        out[f"{prefix}_total_ratio"] = out[f"{prefix}_dask_total_s"] / out[f"{prefix}_local_total_s"]
+        out[f"{prefix}_cpu_probe_speedup"] = med(self.speedups)
+        out[f"{prefix}_task_s"] = med(self.task_s)
+        return out
+
+
+def load_large_case():
+    from pfscreen.io.psse import read_psse
+    raw = os.path.join(LARGE_CASE, "ACTIVSg2000.RAW")
+    dyr = os.path.join(LARGE_CASE, "ACTIVSg2000_dynamics.dyr")
+    case, _ = read_psse(raw, dyr, unsupported="drop")
+    return case.with_init_limits("extend")
+
+
+def bench_dask(repeats: int, copies: int, large_tasks: int, large_repeats: int, probe_s: float) -> dict:
+    """The Dask executor against the local pool (see the module doc)."""
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise RuntimeError("Dask is not installed (pip install '.[dask]')") from None
+    from pfscreen import load_case
+    from pfscreen.io.contingencies import load_contingencies
+    from pfscreen.run.pool import sim_task
+    case = load_case(CASE)
+    lam = [0.0] * len(case.gain_names())
+    base = load_contingencies(FAULTS)
+    tasks = [sim_task(case.scale, c.bus, c.duration * (0.5 + 0.5 * k / max(1, copies - 1)), c.x, lam)
+             for k in range(copies) for c in base]
+    ctx = mp.get_context()
+    rounds = _Rounds("ieee11", ctx, calibrate_probe(probe_s))
+    walls = {"local": [], "dask": []}
+    over = {"local": [], "dask": []}
+    batch = {}
+    for r in range(repeats):
+        for kind in ("local", "dask"):
+            rounds.fresh(case, kind, tasks)
+            with _executor(case, kind) as ex:
+                ex.map(tasks[:4])                                # started, workers warm
+                wall, ov, out = _overhead_ms(ex, tasks)
+                rounds.check(kind, out)
+                walls[kind].append(wall)
+                over[kind].append(ov)
+                if kind == "dask" and r == 0:
+                    for b in (1, 4, 16, None):
+                        ex.batch_size = b
+                        batch[str(b or "auto")] = round(_overhead_ms(ex, tasks)[1], 3)
+                    ex.batch_size = None
+        rounds.probe()
+    med = statistics.median
+    out = {"dask_small_tasks": len(tasks), **rounds.report("dask_small")}
+    for kind in ("local", "dask"):
+        out[f"dask_small_{kind}_wall_s"] = med(walls[kind])
+        out[f"dask_small_{kind}_overhead_ms_per_task"] = med(over[kind])
+    out["dask_small_wall_ratio"] = out["dask_small_dask_wall_s"] / out["dask_small_local_wall_s"]
+    out["dask_batch_overhead_ms"] = batch
+    if large_tasks > 0:
+        out.update(bench_dask_large(large_tasks, large_repeats, ctx, rounds.probe_n))
+    return out
+
+
+def bench_dask_large(n: int, repeats: int, ctx, probe_n: int) -> dict:
+    from pfscreen.run.pool import sim_task
+    case = load_large_case()
+    lam = [0.0] * len(case.gain_names())
+    # buses spread over the case, one 0.1 s fault each
+    step = max(1, len(case.buses) // n)
+    tasks = [sim_task(case.scale, case.buses[k * step].key, 0.1, None, lam) for k in range(n)]
+    rounds = _Rounds("ACTIVSg2000", ctx, probe_n)
+    for _ in range(repeats):
+        for kind in ("local", "dask"):
+            rounds.fresh(case, kind, tasks)
+        rounds.probe()
+    return {"dask_large_tasks": n, **rounds.report("dask_large")}
+
+
+# ---------------------------------------------------------------------------------
 # CPU probe: what two processes can gain on this machine
 
 def _probe_loop(n: int) -> float:
@@ -418,6 +699,20 @@ def main() -> int:
     ap.add_argument("--pool-repeats", type=int, default=None,
                     help="repeats of each screening measurement (5; quick 3)")
     ap.add_argument("--copies", type=int, default=4, help="copies of the 6 ieee11 faults to screen (4)")
+    ap.add_argument("--grids", choices=("all", "none", "only"), default="all",
+                    help="the large-grid sections: with the others (all), skipped (none), alone (only)")
+    ap.add_argument("--grid-sections", default="ieee11,grid,zip,scaling,machines,activsg",
+                    help="which large-grid sections (comma-separated)")
+    ap.add_argument("--n1", default="", help="N-1 line lists to screen: wecc240, activsg2000 (comma-separated)")
+    ap.add_argument("--n1-sample", type=int, default=None, help="screen this many contingencies of each list")
+    ap.add_argument("--n1-jobs", type=int, default=2, help="workers for the N-1 screens (2)")
+    ap.add_argument("--n1-only", action="store_true", help="only the N-1 sections")
+    ap.add_argument("--only", default=None, metavar="SECTIONS",
+                    help="comma-separated sections to run: simulate, pool, cct, optimize, sweep, dask (default all)")
+    ap.add_argument("--dask-copies", type=int, default=40,
+                    help="durations of each ieee11 fault in the Dask small-task list (40: 240 tasks)")
+    ap.add_argument("--large-tasks", type=int, default=16,
+                    help="ACTIVSg2000 bus faults in the Dask large-task list (16; 0 skips it)")
     a = ap.parse_args()
     rep = a.repeats if a.repeats is not None else (5 if a.quick else 21)
     prep = a.pool_repeats if a.pool_repeats is not None else (3 if a.quick else 5)
@@ -431,14 +726,42 @@ def main() -> int:
     busy0 = busy_cpus()
     # The pool sections run first, while this process has not run a simulation, so the
     # first pool pays the kernel loading a real `pfscreen screen` pays.
-    sections = [
+    def grids():
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        import bench_grids
+        res = bench_grids.run(set(a.grid_sections.split(",")), a.quick)
+        return {"large_grids": res}
+
+    grid_section = [("large grids", grids, ("large_grids",))]
+    sections = [] if a.grids == "only" else [
         ("pool + cpu probe", lambda: bench_pool(prep, a.copies, 0.5 if a.quick else 1.0),
          ("screen_per_s_j1", "screen_per_s_j2", "pool_speedup", "cpu_probe_speedup")),
         ("cct", lambda: bench_cct(cct_rep), ("cct_s",)),
         ("optimize", lambda: bench_optimize(cct_rep), ("optimize_s", "optimize_simulations")),
         ("sweep", lambda: bench_sweep(1 if a.quick else 3), ("sweep_s", "sweep_simulations_per_s")),
         ("simulate", lambda: bench_simulate(rep), ("simulate_ms", "steps", "us_per_step")),
+        ("dask", lambda: bench_dask(prep, a.dask_copies, a.large_tasks, 1 if a.quick else 3,
+                                    0.5 if a.quick else 1.0),
+         ("dask_small_dask_overhead_ms_per_task", "dask_large_total_ratio")),
     ]
+    if a.only:
+        wanted = {w.strip() for w in a.only.split(",")}
+        known = {"simulate", "pool", "cct", "optimize", "sweep", "dask"}
+        if not wanted <= known:
+            ap.error(f"unknown sections {', '.join(sorted(wanted - known))}")
+        sections = [sec for sec in sections if sec[0].split(" ")[0] in wanted]
+    if a.grids != "none":
+        sections += grid_section
+    n1 = [x for x in a.n1.split(",") if x]
+    for x in n1:
+        if x not in N1_CASES:
+            ap.error(f"--n1: unknown case {x!r} (one of {', '.join(N1_CASES)})")
+    if a.n1_only:
+        sections = []
+    sections += [(f"n1 {x}", (lambda x=x: bench_n1(x, a.n1_jobs, a.n1_sample, 0.5 if a.quick else 1.0)),
+                  (f"n1_{x}_per_s",)) for x in n1]
+    from pfscreen.run.threads import single_blas_thread
+    single_blas_thread()                        # as the command line runs (run/threads.py)
     parts: dict = {}
     for name, fn, keys in sections:
         if not a.json:
@@ -450,8 +773,9 @@ def main() -> int:
             print(f"bench: {name} failed: {errors[name]}", file=sys.stderr)
             traceback.print_exc(file=sys.stderr)
             parts[name] = dict.fromkeys(keys)
-    for name in ("simulate", "pool + cpu probe", "cct", "optimize", "sweep"):     # report order
-        out.update(parts[name])
+    order = ["simulate", "pool + cpu probe", "cct", "optimize", "sweep", "dask", "large grids"]
+    for name in order + [f"n1 {x}" for x in n1]:
+        out.update(parts.get(name, {}))
     ps, cs = out.get("pool_speedup"), out.get("cpu_probe_speedup")
     out["pool_efficiency"] = ps / cs if ps and cs else None
     out["cpus"] = mp.cpu_count()
@@ -473,7 +797,13 @@ def main() -> int:
         print(json.dumps(out, indent=2))
     else:
         for k, v in out.items():
-            if isinstance(v, float):
+            if k == "large_grids":
+                sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+                import bench_grids
+                print(f"{k:>28}:")
+                for line in bench_grids.summary_lines(v):
+                    print(f"{'':>30}{line}")
+            elif isinstance(v, float):
                 print(f"{k:>28}: {v:.4g}")
             elif isinstance(v, dict):
                 print(f"{k:>28}: " + ", ".join(f"{kk}={vv}" for kk, vv in v.items()))

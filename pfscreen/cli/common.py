@@ -18,7 +18,7 @@ import sys
 import click
 
 from pfscreen import limits
-from pfscreen.errors import InputError, OutputError, PowerFlowError
+from pfscreen.errors import ClusterError, InputError, OutputError, PowerFlowError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_VIOLATION, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 INTERRUPTED_MSG = "pfscreen: interrupted; finished results are in the output file"
@@ -43,6 +43,8 @@ def guarded(fn):
             _fail(str(exc), EXIT_INPUT)
         except PowerFlowError as exc:
             _fail(f"no power-flow solution: {exc}", EXIT_INPUT)
+        except ClusterError as exc:
+            _fail(f"Dask cluster: {exc}", EXIT_INTERNAL)
         except KeyboardInterrupt:
             click.echo(INTERRUPTED_MSG, err=True)
             sys.exit(EXIT_INTERRUPTED)
@@ -180,6 +182,34 @@ def common_case_options(fn):
     return fn
 
 
+def executor_options(fn):
+    """``--executor local|dask`` and ``--scheduler ADDRESS`` for a command that runs many
+    simulations; the command receives ``executor`` (an ExecutorSpec), checked against
+    its ``jobs``. Apply below ``@guarded``."""
+    @functools.wraps(fn)
+    def wrapper(*a, executor=None, scheduler=None, **kw):
+        kw["executor"] = executor_spec(executor, scheduler, kw.get("jobs"))
+        return fn(*a, **kw)
+    wrapper = click.option("--scheduler", metavar="ADDRESS", default=None,
+                           help="Address of a running Dask scheduler (tcp://HOST:8786); implies --executor dask. "
+                                "Without it, --executor dask starts a local cluster of -j workers.")(wrapper)
+    return click.option("--executor", type=click.Choice(["local", "dask"]), default=None,
+                        help="Run the simulations in the local process pool (default) or on a Dask cluster "
+                             "(pip install 'pfscreen[dask]'; docs/cluster.md).")(wrapper)
+
+
+def executor_spec(executor, scheduler, jobs):
+    """The ExecutorSpec of ``--executor``/``--scheduler``; ``-j`` sizes the local pool or a
+    LocalCluster, not a cluster given by its address."""
+    from pfscreen.run.executor import ExecutorSpec
+    if executor is None:
+        executor = "dask" if scheduler is not None else "local"
+    if scheduler is not None and jobs is not None:
+        raise InputError("the workers of a running cluster are set where it is started; drop -j", None,
+                         "--scheduler")
+    return ExecutorSpec(executor, scheduler)
+
+
 def check_common(step, alpha, T, tau, m_bar, scale=None) -> None:
     """Finite, sign and range of the shared numeric options (docs/limits.md)."""
     limits.number("--step", step, lo=limits.MIN_STEP, hi=limits.MAX_STEP)
@@ -203,12 +233,14 @@ def metric_options(case, alpha, T, tau, m_bar):
                    tau=m.tau if tau is None else tau, m_bar=m.m_bar if m_bar is None else m_bar)
 
 
-def prepare_case(case_name, gains_file, scale, gains_for=None):
-    """Load a case, apply --scale, --gains-for (the default feedback on the units selected)
-    and --gains; returns (case, gains dict or None)."""
-    from pfscreen.case import load_case
+def prepare_case(case_name, gains_file, scale, case_opts=None, gains_for=None):
+    """Load a case (with the case options of ``cli.case_source``: a RAW file and its DYR
+    files, the load model, ...; what reading it dropped is printed), apply --gains-for
+    (the default feedback on the units selected, ``case/feedback.py``), --scale and
+    --gains; returns (case, gains dict or None)."""
+    from pfscreen.cli.case_source import read_case
     from pfscreen.io.gains import load_gains
-    case = load_case(case_name)
+    case = read_case(case_name, case_opts)
     if gains_for:
         from pfscreen.case.feedback import GainSelection, default_feedback
         case = default_feedback(case, GainSelection.parse(gains_for))

@@ -17,9 +17,10 @@ import numpy as np
 
 from pfscreen import __version__, limits
 from pfscreen.cli import render
+from pfscreen.cli.case_source import case_source_options, initial_point, provenance, report_init_notes
 from pfscreen.cli.common import (EXIT_OK, EXIT_VIOLATION, Group, Progress, check_common, check_optimizer,
-                                 check_output, common_case_options, emit_json, guarded, install_signals,
-                                 metric_options, parse_bounds, prepare_case)
+                                 check_output, common_case_options, emit_json, executor_options, guarded,
+                                 install_signals, metric_options, parse_bounds, prepare_case)
 from pfscreen.errors import InputError
 
 
@@ -29,8 +30,11 @@ def main():
     """pfscreen: transient-stability screening and power-flow feedback gain optimization.
 
     CASE and FAULTS are YAML files or the names of built-in ones (ieee11, ieee9, smib,
-    smoke; ieee11-faults, smoke-faults).
+    smoke; ieee11-faults, smoke-faults). CASE may also be a PSS/E RAW file with its
+    dynamics from --dyr FILE, or a YAML overlay pointing at PSS/E files.
     """
+    from pfscreen.run.threads import single_blas_thread
+    single_blas_thread()
 
 
 def _parse_fault(text: str, case):
@@ -48,22 +52,86 @@ def _parse_fault(text: str, case):
     return Fault(bus, duration)
 
 
+def _parse_trip(text: str, case, t_clear: float | None):
+    """``--trip KIND:NAME@T`` (KIND branch, generator or load; T in s or ``clear``)."""
+    from pfscreen.engine.events import Event
+    kind, sep, rest = text.partition(":")
+    name, at, when = rest.rpartition("@")
+    if not sep or not at or kind not in ("branch", "generator", "load") or not name:
+        raise InputError(f"expected branch:NAME@T, generator:NAME@T or load:NAME@T (T in s, or clear), got "
+                         f"{text!r}", None, "--trip")
+    if when == "clear":
+        if t_clear is None:
+            raise InputError(f"{text}: @clear needs --fault (the trip happens when the fault is cleared)", None,
+                             "--trip")
+        t = t_clear
+    else:
+        try:
+            t = float(when)
+        except ValueError:
+            raise InputError(f"{text}: the time after @ must be a number of seconds or 'clear'", None,
+                             "--trip") from None
+        limits.number("--trip", t, lo=0.0, hi=limits.MAX_TIME)
+    known = {"branch": case.branch_index(), "generator": case.generator_index(),
+             "load": {ld.name: i for i, ld in enumerate(case.loads)}}[kind]
+    if name not in known:
+        some = ", ".join(list(known)[:8]) + (", ..." if len(known) > 8 else "")
+        raise InputError(f"{text}: unknown {kind} {name!r} (the case has: {some or 'none'})", None, "--trip")
+    action = {"branch": "open", "generator": "trip_generator", "load": "trip_load"}[kind]
+    return Event(t, action, name)
+
+
+def _contingency(path: str, name: str | None, case):
+    """The contingency ``name`` of the contingency file ``path`` (the only one if the
+    file holds one)."""
+    from pfscreen.io.contingencies import load_contingencies
+    cset = load_contingencies(path)
+    names = [c.name for c in cset]
+    if name is None:
+        if len(cset) > 1:
+            raise InputError(f"the file holds {len(cset)} contingencies: choose one with --name (e.g. "
+                             f"{', '.join(names[:3])})", cset.file, "--name")
+        c = cset.items[0]
+    elif name not in names:
+        close = [n for n in names if name.lower() in n.lower()][:5]
+        raise InputError(f"no contingency named {name!r}" + (f" (did you mean {', '.join(close)}?)" if close else ""),
+                         cset.file, "--name")
+    else:
+        c = cset.items[names.index(name)]
+    for w in cset.check_against(case):
+        click.echo(f"pfscreen: warning: {w}", err=True)
+    return c
+
+
 @main.command()
 @click.argument("case_name", metavar="CASE")
 @click.option("--fault", "fault_spec", metavar="BUS:DURATION", help="Three-phase fault, e.g. 4:0.10 (none: undisturbed run).")
 @click.option("--fault-x", type=float, default=None, help="Fault shunt reactance, pu (default the case's, 1e-4).")
+@click.option("--contingency", "cont_file", type=click.Path(dir_okay=False),
+              help="Run a contingency of this contingency file (events and criteria as it gives them).")
+@click.option("--name", "cont_name", default=None, help="Which contingency of --contingency (needed if it holds several).")
+@click.option("--trip", "trips", multiple=True, metavar="KIND:NAME@T",
+              help="Also open a branch or trip a generator or load at T s (or @clear: when --fault is cleared); "
+                   "repeatable, e.g. --trip branch:7-5@clear.")
+@click.option("--stability-rule", type=click.Choice(["spread", "coi"]), default=None,
+              help="Loss of synchronism: the 180° spread at the first swing (default) or a pole slipped against the "
+                   "centre of inertia, over the whole window.")
 @click.option("--t-end", type=float, default=None, help="End time, s (default clearing + metric window).")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="Write trajectories to this HDF5 file.")
 @click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
 @common_case_options
+@case_source_options
 @guarded
-def simulate(case_name, fault_spec, fault_x, t_end, output, overwrite, gains_file, scale, step,
-             alpha, T, tau, m_bar, as_json):
-    """Simulate one fault (or an undisturbed run) and report the stability metric
-    (exit 3 if unstable, failed, or the run ends before the metric window does)."""
+def simulate(case_name, fault_spec, fault_x, cont_file, cont_name, trips, stability_rule, t_end, output, overwrite,
+             gains_file, scale, step, alpha, T, tau, m_bar, as_json, case_opts):
+    """Simulate one fault, a contingency of a contingency file or an undisturbed run, and
+    report the stability metric and the security criteria (exit 3 if unstable, failed,
+    incomplete - a fault never cleared or a run that ends before the metric window
+    does - or, for a file that states criteria, a criterion violated)."""
     from dataclasses import replace
 
     from pfscreen.engine.integrator import Options
+    from pfscreen.studies.criteria import Criteria
     from pfscreen.studies.simulate import Simulator
     from pfscreen.studies.metrics import normalize_summary
     install_signals()
@@ -71,32 +139,51 @@ def simulate(case_name, fault_spec, fault_x, t_end, output, overwrite, gains_fil
     limits.positive("--t-end", t_end, hi=limits.MAX_TIME)
     limits.positive("--fault-x", fault_x, hi=limits.MAX_NUMBER)
     check_output(output)
-    case, gains = prepare_case(case_name, gains_file, scale)
+    if cont_file and fault_spec:
+        raise InputError("give --fault or --contingency, not both", None, "--contingency")
+    if cont_name and not cont_file:
+        raise InputError("--name chooses a contingency of --contingency FILE", None, "--name")
+    case, gains = prepare_case(case_name, gains_file, scale, case_opts)
     fault = _parse_fault(fault_spec, case) if fault_spec else None
     if fault is not None and fault_x is not None:
         fault = replace(fault, x=fault_x)
+    cont = _contingency(cont_file, cont_name, case) if cont_file else None
+    events = cont.sequence(case) if cont is not None else []
+    t_fault_clear = case.fault_time + fault.duration if fault is not None else None
+    events += [_parse_trip(t, case, t_fault_clear) for t in trips]
+    criteria = (cont.criteria if cont is not None else Criteria()).with_rule(stability_rule)
+    judge = cont is not None and cont.judge
     mopts = metric_options(case, alpha, T, tau, m_bar)
     limits.check_case(case, mopts)
-    t_clear = case.fault_time + (fault.duration if fault else 0.0)
+    t_clear = max([case.fault_time + (fault.duration if fault else 0.0)] + [e.t for e in events])
     limits.run_length(t_end if t_end is not None else t_clear + mopts.T, step,
                       states=limits.case_variables(case), name="--t-end" if t_end is not None else "run length")
     opts = Options(h=step)
     options = {"fault": fault_spec, "fault_x": fault_x, "t_end": t_end, "step": step, "scale": scale or 1.0,
-               "metric": mopts.__dict__, "gains": case.gains()}
+               "metric": mopts.__dict__, "gains": case.gains(), "contingency": cont_file, "name": cont_name,
+               "trips": list(trips), "stability_rule": criteria.stability.rule, **case_opts.given()}
+    sim = Simulator(case, opts, mopts)
+    notes = sim.system.init_notes
+    report_init_notes(notes)
     out = None
     if output:
-        from pfscreen.store.results import ResultFile, inputs_digest
-        out = ResultFile(output, "simulate", overwrite=overwrite, options=options, case=case,
-                         digest=inputs_digest(case.text, case.scale, case.gains(), options)).__enter__()
+        from pfscreen.store.results import ResultFile, case_inputs, inputs_digest
+        out = ResultFile(output, "simulate", overwrite=overwrite, options=options, case=case, init_notes=notes,
+                         digest=inputs_digest(case_inputs(case, notes), case.scale, case.gains(),
+                                              options)).__enter__()
     try:
-        sim = Simulator(case, opts, mopts)
-        res = sim.run(fault, t_end=t_end)
+        res = sim.run(fault, t_end=t_end, events=events, criteria=criteria)
         summary = normalize_summary(res.summary(), res.t_clear, float(res.t[-1]), res.t_clear + mopts.T)
         summary.update({"case": case.name, "scale": case.scale, "gains": case.gains(),
-                        "t_end": float(res.t[-1]), "output": output})
+                        "t_end": float(res.t[-1]), "output": output,
+                        "contingency": cont.name if cont is not None else None,
+                        "events": [f"{e.t:g} s {e.action} {e.target}" + (f" (end {e.end})" if e.end else "")
+                                   for e in sorted(res_events(fault, events, case), key=lambda e: e.t)],
+                        "criteria_judged": judge, **provenance(case, notes)})
         if out is not None:
             from pfscreen.store.results import trajectory_bytes, write_trajectory
-            name = f"fault_bus{fault.bus}_{fault.duration:g}s" if fault else "undisturbed"
+            name = (cont.name if cont is not None else f"fault_bus{fault.bus}_{fault.duration:g}s" if fault
+                    else "events" if events else "undisturbed")
             with out.guard(trajectory_bytes(res)):
                 write_trajectory(out.h5.create_group("runs").create_group(name), res, summary=summary)
             out.finish()
@@ -107,16 +194,24 @@ def simulate(case_name, fault_spec, fault_x, t_end, output, overwrite, gains_fil
         emit_json(summary)
     else:
         render.print_simulation(summary)
-    sys.exit(EXIT_OK if summary["status"] == "ok" else EXIT_VIOLATION)
+    failed = judge and any(v["status"] == "fail" for v in (summary.get("criteria") or {}).values())
+    sys.exit(EXIT_OK if summary["status"] == "ok" and not failed else EXIT_VIOLATION)
 
 
-def _faults_and_case(case_name, faults_name, gains_file, scale, need_thresholds: str | None = None):
+def res_events(fault, events, case):
+    """Every event of a simulate run (the fault's two and the others)."""
+    return (fault.events(case) if fault is not None else []) + list(events)
+
+
+def _faults_and_case(case_name, faults_name, gains_file, scale, need_thresholds: str | None = None,
+                     case_opts=None):
     from pfscreen.io.contingencies import load_contingencies
-    case, _ = prepare_case(case_name, gains_file, scale)
+    case, _ = prepare_case(case_name, gains_file, scale, case_opts)
     cset = load_contingencies(faults_name)
-    cset.check_against(case)
+    for w in cset.check_against(case):
+        click.echo(f"pfscreen: warning: {w}", err=True)
     if need_thresholds is not None:
-        missing = [c.name for c in cset if c.threshold is None]
+        missing = [c.name for c in cset if c.threshold is None and not c.judge]
         if missing:
             raise InputError(f"no threshold for {', '.join(missing)}{need_thresholds}", cset.file, "contingencies")
     return case, cset
@@ -141,12 +236,19 @@ def _faults_and_case(case_name, faults_name, gains_file, scale, need_thresholds:
 @click.option("--overwrite", is_flag=True, help="Replace existing output files (the result and --write-faults).")
 @click.option("--resume", is_flag=True, help="Finish an interrupted run in -o without redoing finished work.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
+@click.option("--stability-rule", type=click.Choice(["spread", "coi"]), default=None,
+              help="Override the file's stability rule (default spread: 180° at the first swing; coi: a pole "
+                   "slipped against the centre of inertia); the CCTs use it too.")
 @common_case_options
+@case_source_options
 @guarded
+@executor_options
 def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresholds, calibrate_fraction,
-           write_faults, save_trajectories, output, overwrite, resume, quiet, gains_file, scale, step,
-           alpha, T, tau, m_bar, as_json):
-    """Screen every contingency of FAULTS: penalties, margins, P_sys (exit 3 if any margin is violated)."""
+           write_faults, save_trajectories, output, overwrite, resume, quiet, stability_rule, gains_file, scale, step,
+           alpha, T, tau, m_bar, as_json, case_opts, executor):
+    """Screen every contingency of FAULTS: penalties, margins, P_sys, the security criteria
+    and the ranking by severity (exit 3 if a margin is violated, a run is unstable,
+    failed or incomplete, or - where the file states criteria - a criterion is violated)."""
     from pfscreen.io.contingencies import write_contingencies
     from pfscreen.engine.integrator import Options
     from pfscreen.store.files import check_side_output
@@ -160,7 +262,7 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
     check_output(output)
     case, cset = _faults_and_case(case_name, faults_name, gains_file, scale,
                                   None if calibrate_thresholds else ": set 'threshold' per contingency or in "
-                                  "'defaults', or use --calibrate-thresholds")
+                                  "'defaults', or use --calibrate-thresholds", case_opts)
     scan_d = parse_scan(scan) if scan else None
     do_cct = do_cct or scan_d is not None      # a scan marks each contingency's CCT
     mopts = metric_options(case, alpha, T, tau, m_bar)
@@ -170,12 +272,15 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
     wf = None
     if calibrate_thresholds:
         wf = write_faults or f"{Path(cset.file).stem}-calibrated.yaml"
-        check_side_output(wf, overwrite=overwrite, inputs=(cset.file, case.file, gains_file, output),
+        check_side_output(wf, overwrite=overwrite, inputs=(cset.file, case.file, gains_file, output,
+                                                           *(f for f, _ in case.sources)),
                           what="calibrated fault file")
+    notes = initial_point(case)
     gains = list(case.gains().values())
     options = {"step": step, "scale": case.scale, "metric": mopts.__dict__, "gains": case.gains(),
                "cct": do_cct, "cct_tol": cct_tol, "scan": scan, "calibrate": calibrate_thresholds,
-               "calibrate_fraction": calibrate_fraction, "save_trajectories": save_trajectories}
+               "calibrate_fraction": calibrate_fraction, "save_trajectories": save_trajectories,
+               **({"stability_rule": stability_rule} if stability_rule else {}), **case_opts.given()}
     n_work = len(cset) * (1 + (do_cct or calibrate_thresholds) + calibrate_thresholds
                           + (len(scan_d) if scan_d is not None else 0))
     prog = Progress(n_work, "screening", quiet)
@@ -185,7 +290,7 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
             from pfscreen.store.studies import screen_file
             rf = screen_file(output, case, cset, options, m_bar=mopts.m_bar,
                              n_scan=len(scan_d) if scan_d is not None else 0, overwrite=overwrite,
-                             resume=resume).__enter__()
+                             resume=resume, init_notes=notes).__enter__()
         from pfscreen.store.studies import ScreenRecorder, write_screen
         done = (rf.done or {}) if rf is not None else {}
         prog.advance(len(done))
@@ -193,7 +298,7 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
                          calibrate=calibrate_thresholds, calibrate_fraction=calibrate_fraction,
                          keep_trajectories=save_trajectories, done=done,
                          on_result=ScreenRecorder(rf, cset, save_trajectories, prog.advance),
-                         options=opts, metric=mopts)
+                         options=opts, metric=mopts, rule=stability_rule, executor=executor)
         if rf is not None:
             write_screen(rf, res)
             rf.finish()
@@ -203,7 +308,7 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
             rf.__exit__(*sys.exc_info())
     summary = res.summary()
     summary.update({"case": case.name, "faults": str(cset.file), "scale": case.scale, "gains": case.gains(),
-                    "output": output})
+                    "output": output, **provenance(case, notes)})
     if calibrate_thresholds:
         cmd = " ".join(["pfscreen"] + sys.argv[1:])
         write_contingencies(wf, cset, [c.threshold for c in res.contingencies],
@@ -217,7 +322,7 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
         emit_json(summary)
     else:
         render.print_screen(summary, do_cct or calibrate_thresholds)
-    sys.exit(EXIT_OK if res.all_within else EXIT_VIOLATION)
+    sys.exit(EXIT_OK if res.all_within and res.all_secure else EXIT_VIOLATION)
 
 
 @main.command()
@@ -241,12 +346,14 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
 @click.option("--overwrite", is_flag=True, help="Replace existing output files (the result and the gains YAML).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress display.")
 @common_case_options
+@case_source_options
 @guarded
+@executor_options
 def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, max_simulations, fd_step,
-             gradient, gains_for, output, gains_out, overwrite, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json):
+             gradient, gains_for, output, gains_out, overwrite, quiet, gains_file, scale, step, alpha, T, tau, m_bar,
+             as_json, case_opts, executor):
     """Optimize the power-flow feedback gains until P_sys = 0 (exit 3 if not reached)."""
     from pfscreen.io.gains import write_gains
-    from pfscreen.engine.system import System
     from pfscreen.engine.integrator import Options
     from pfscreen.store.files import check_side_output
     from pfscreen.studies.optimization import CCT_MAX, DEFAULT_BOUND, OptimizeOptions
@@ -258,10 +365,8 @@ def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, m
     if gains_file and warm_start:
         raise InputError("give --gains or --warm-start, not both", None, "--warm-start")
     check_output(output)
-    case, _ = prepare_case(case_name, gains_file or warm_start, scale, gains_for)
-    if not case.gain_names():
-        raise InputError("the case has no monitored branches, so there are no gains to optimize", case.file,
-                         "generators[].feedback")
+    case, _ = prepare_case(case_name, gains_file or warm_start, scale, case_opts, gains_for)
+    _need_gains(case)
     cset = _load_faults(faults_name, case)
     lo, hi = parse_bounds(bounds) if bounds else (-DEFAULT_BOUND, DEFAULT_BOUND)
     mopts = metric_options(case, alpha, T, tau, m_bar)
@@ -269,9 +374,10 @@ def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, m
     gpath = gains_out or (str(output)[:-3] + ".gains.yaml" if output and str(output).endswith(".h5")
                           else (f"{output}.gains.yaml" if output else None))
     if gpath:
-        check_side_output(gpath, overwrite=overwrite, inputs=(case.file, cset.file, warm_start, gains_file, output),
+        check_side_output(gpath, overwrite=overwrite, inputs=(case.file, cset.file, warm_start, gains_file, output,
+                                                              *(f for f, _ in case.sources)),
                           what="gains file")
-    System(case)     # the operating point must exist (power flow, governor limits)
+    notes = initial_point(case)     # the operating point must exist (power flow, governor limits)
     lam0 = np.array(list(case.gains().values()))
     if np.any(lam0 < lo) or np.any(lam0 > hi):
         raise InputError(f"the starting gains lie outside the bounds {lo:g}:{hi:g}", None, "--bounds")
@@ -279,13 +385,14 @@ def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, m
                          max_simulations=max_simulations, gradient=gradient)
     options = {"step": step, "scale": case.scale, "metric": mopts.__dict__, "initial_gains": case.gains(),
                "warm_start": warm_start, "bounds": [lo, hi], "fd_step": fd_step, "gradient": gradient,
-               "max_iterations": max_iterations, "max_simulations": max_simulations}
+               "gains_for": list(gains_for), "max_iterations": max_iterations, "max_simulations": max_simulations,
+               **case_opts.given()}
     quiet = quiet or not sys.stderr.isatty()
     names = case.gain_names()
     rf = rec = None
     if output:
         from pfscreen.store.studies import OptimizeRecorder, optimize_file
-        rf = optimize_file(output, case, cset, options, overwrite=overwrite).__enter__()
+        rf = optimize_file(output, case, cset, options, overwrite=overwrite, init_notes=notes).__enter__()
         rec = OptimizeRecorder(rf, cset)
 
     def on_iter(r):
@@ -307,7 +414,7 @@ def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, m
             with rf.guard():
                 write_gains_group(rf.h5, names, lam0)
         res = run_opt(case, cset, gains=lam0, jobs=jobs, opts=oo, on_iteration=on_iter, on_event=on_event,
-                      options=Options(h=step), metric=mopts)
+                      options=Options(h=step), metric=mopts, executor=executor)
         if rf is not None:
             from pfscreen.store.studies import write_optimize
             write_optimize(rf, res, cset, names, lam0)
@@ -320,12 +427,21 @@ def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, m
             rf.__exit__(*sys.exc_info())
     summary = res.summary()
     summary.update({"case": case.name, "faults": str(cset.file), "scale": case.scale, "output": output,
-                    "gains_file": gpath, "initial_gains": dict(zip(names, lam0.tolist()))})
+                    "gains_file": gpath, "initial_gains": dict(zip(names, lam0.tolist())),
+                    **provenance(case, notes)})
     if as_json:
         emit_json(summary)
     else:
         render.print_optimize(summary)
     sys.exit(EXIT_OK if res.converged else EXIT_VIOLATION)
+
+
+def _need_gains(case) -> None:
+    if not case.gain_names():
+        raise InputError("the case has no monitored branches, so there are no gains to optimize"
+                         + (" (a PSS/E case gets them from a YAML overlay, `feedback:` in docs/case-format.md, "
+                               "or from --gains-for, docs/gradients.md)"
+                            if case.sources else ""), case.file, "generators[].feedback")
 
 
 def _load_faults(faults_name, case, hint=" (calibrate them with screen --calibrate-thresholds)"):
@@ -357,10 +473,12 @@ def _load_faults(faults_name, case, hint=" (calibrate them with screen --calibra
 @click.option("--resume", is_flag=True, help="Continue an interrupted sweep in -o.")
 @click.option("-q", "--quiet", is_flag=True)
 @common_case_options
+@case_source_options
 @guarded
+@executor_options
 def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_iterations, max_simulations, gradient,
-               gains_for, output,
-               overwrite, resume, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json):
+               gains_for, output, overwrite, resume, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json,
+               case_opts, executor):
     """Grow the load and re-optimize the gains whenever a margin is hit (the paper's Fig. 7)."""
     from pfscreen.engine.integrator import Options
     from pfscreen.store.studies import SweepRecorder, sweep_file, write_sweep
@@ -378,7 +496,8 @@ def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_ite
         raise InputError("--resume needs the output file (-o) of the run to finish", None, "--resume")
     check_output(output)
     svals = parse_scales(scales)
-    case, _ = prepare_case(case_name, gains_file or warm_start, None, gains_for)
+    case, _ = prepare_case(case_name, gains_file or warm_start, None, case_opts, gains_for)
+    _need_gains(case)
     cset = _load_faults(faults_name, case, "")
     lo, hi = parse_bounds(bounds) if bounds else (-DEFAULT_BOUND, DEFAULT_BOUND)
     oo = OptimizeOptions(bounds=(lo, hi), max_iterations=max_iterations, max_simulations=max_simulations,
@@ -388,7 +507,8 @@ def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_ite
     lam0 = list(case.gains().values())
     options = {"scales": scales, "step": step, "metric": mopts.__dict__, "initial_gains": case.gains(),
                "bounds": [lo, hi], "max_iterations": max_iterations, "max_simulations": max_simulations,
-               "gradient": gradient}
+               "gradient": gradient, "gains_for": list(gains_for), **case_opts.given()}
+    notes: list = []         # limits widened at t = 0 depend on the scale: each scale's are in its record
     quiet = quiet or not sys.stderr.isatty()
     prog = Progress(len(svals), "load sweep", quiet)
     rf = None
@@ -396,14 +516,22 @@ def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_ite
     try:
         if output:
             rf = sweep_file(output, case, cset, options, svals, m_bar=mopts.m_bar, overwrite=overwrite,
-                            resume=resume).__enter__()
+                            resume=resume, init_notes=notes).__enter__()
         done = rf.done if rf is not None else None
         if done:
             prog.advance(len(done["scales"]))
-        on_scale = SweepRecorder(rf, lambda rec: prog.advance(
-            label=f"scale {rec.scale:g}: set {rec.active_set}" + (" (re-optimized)" if rec.optimized else "")))
+        shown: list = []
+
+        def progress(rec):
+            if rec.init_notes and rec.init_notes != shown:
+                click.echo(f"pfscreen: note: at scale {rec.scale:g}:", err=True)
+                report_init_notes(rec.init_notes)
+                shown[:] = rec.init_notes
+            prog.advance(label=f"scale {rec.scale:g}: set {rec.active_set}" + (" (re-optimized)" if rec.optimized
+                                                                                  else ""))
+        on_scale = SweepRecorder(rf, progress)
         res = sweep(case, cset, svals, gains=lam0, jobs=jobs, opts=oo, done=done, on_scale=on_scale,
-                    options=Options(h=step), metric=mopts)
+                    options=Options(h=step), metric=mopts, executor=executor)
         if rf is not None:
             write_sweep(rf, res, names)
             rf.finish()
@@ -412,12 +540,74 @@ def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_ite
         if rf is not None:
             rf.__exit__(*sys.exc_info())
     summary = res.summary()
-    summary.update({"case": case.name, "faults": str(cset.file), "output": output})
+    summary.update({"case": case.name, "faults": str(cset.file), "output": output, **provenance(case, notes)})
     if as_json:
         emit_json(summary)
     else:
         render.print_sweep(summary)
     sys.exit(EXIT_OK if res.all_held else EXIT_VIOLATION)
+
+
+@main.command()
+@click.argument("case_name", metavar="CASE")
+@click.option("--kind", required=True, type=click.Choice(["lines", "buses", "generators"]),
+              help="Lines: a fault at each end (or the middle) cleared by opening the line; buses: a bus fault "
+                   "cleared without opening; generators: each unit tripped.")
+@click.option("--kv-min", type=float, default=None, help="Only elements whose buses are at or above this base kV.")
+@click.option("--clearing", type=float, default=5.0, show_default=True, help="Clearing time (near end), cycles.")
+@click.option("--remote-clearing", type=float, default=None,
+              help="Remote-end clearing time of a line fault at an end, cycles (default: --clearing).")
+@click.option("--faults-at", type=click.Choice(["ends", "mid"]), default="ends", show_default=True,
+              help="Line faults at both ends (two contingencies per line) or at the middle (one).")
+@click.option("--stability-rule", type=click.Choice(["spread", "coi"]), default="spread", show_default=True,
+              help="The stability rule written into the list's criteria.")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Contingency file to write.")
+@click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
+@case_source_options
+@guarded
+def contingencies(case_name, kind, kv_min, clearing, remote_clearing, faults_at, stability_rule,
+                  output, overwrite, as_json, case_opts):
+    """Write the N-1 contingency list of CASE (a YAML case or a PSS/E RAW file) as a
+    contingency file, with the security criteria it is to be judged by. Elements whose
+    loss islands part of the grid are kept and marked islanding."""
+    from pfscreen.store.files import check_side_output, write_text_atomic
+    from pfscreen.studies.criteria import Criteria
+    from pfscreen.studies.nminus1 import generate, to_yaml
+    install_signals()
+    limits.number("--kv-min", kv_min, lo=0.0, hi=limits.MAX_NUMBER)
+    for name, v in (("--clearing", clearing), ("--remote-clearing", remote_clearing)):
+        limits.positive(name, v, hi=limits.MAX_TIME * 60)
+    check_side_output(output, overwrite=overwrite, inputs=(case_name, *case_opts.dyr), what="contingency file")
+    from pfscreen.cli.case_source import read_case
+    case = read_case(case_name, case_opts, dynamics=False)
+    n1 = generate(case, kind, kv_min=kv_min, clearing=clearing, remote_clearing=remote_clearing, faults_at=faults_at)
+    if not len(n1):
+        why = "; ".join(f"{n} {k}" for k, n in n1.skipped.items()) or "none in the case"
+        raise InputError(f"no {kind} to list ({why})", None, "--kind")
+    f = case.freq_hz
+    crit = Criteria().with_rule(stability_rule)
+    from dataclasses import replace
+    crit = replace(crit, frequency=replace(crit.frequency, floor_hz=round(59.6 * f / 60.0, 4)))
+    cmd = " ".join(["pfscreen"] + sys.argv[1:])
+    comment = (f"N-1 {kind} of {case.name} ({len(n1)} contingencies) written by: {cmd}\n"
+               + (f"Fault at t = {case.fault_time:g} s, cleared after {clearing:g} cycles"
+                  + (f" (remote end {remote_clearing:g} cycles)" if kind == "lines" and remote_clearing else "")
+                  if kind != "generators" else f"Units tripped at t = {case.fault_time:g} s")
+               + ".\n" + (f"Left out: " + ", ".join(f"{n} {k}" for k, n in n1.skipped.items()) + ".\n"
+                          if n1.skipped else "")
+               + (f"{n1.islanding} contingencies island part of the grid (marked islanding).\n" if n1.islanding
+                  else ""))
+    write_text_atomic(output, to_yaml(n1, crit, comment), overwrite=True, what="contingency file")
+    summary = {"case": case.name, "kind": kind, "contingencies": len(n1), "islanding": n1.islanding,
+               "skipped": n1.skipped, "output": output}
+    if as_json:
+        emit_json(summary)
+    else:
+        click.echo(f"{output}: {len(n1)} contingencies ({kind}"
+                   + (f", {n1.islanding} islanding" if n1.islanding else "")
+                   + (f"; left out: " + ", ".join(f"{n} {k}" for k, n in n1.skipped.items()) if n1.skipped else "")
+                   + ")")
 
 
 @main.command()
@@ -448,6 +638,12 @@ def plot(result, outdir, bus, prefix, dpi, as_json):
     else:
         for f in files:
             click.echo(str(f))
+
+
+from pfscreen.cli.case_commands import convert, info  # noqa: E402
+
+main.add_command(info)
+main.add_command(convert)
 
 
 if __name__ == "__main__":  # pragma: no cover

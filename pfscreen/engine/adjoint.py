@@ -46,6 +46,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from pfscreen.engine.integrator import _copy
 from pfscreen.engine.kernels import DPCOL, O_MODE, M_N, M_NM, build_and_factor, evaluate
 from pfscreen.models.base import JAC, SIG, UPDATE
 from pfscreen.network.sparse import solve_transposed
@@ -54,7 +55,7 @@ S_OMEGA, S_ITR, S_ITI = SIG["OMEGA"], SIG["ITR"], SIG["ITI"]
 TRAP, JUMP = 1, 2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def newton_solve_t(R, UN, LU, EL, nx):
     """Solve (Newton matrix)ᵀ μ = R in place, with the factors of build_and_factor."""
     (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg) = UN
@@ -88,20 +89,27 @@ def newton_solve_t(R, UN, LU, EL, nx):
             R[x0 + r] = acc
 
 
-@njit(cache=True)
-def _load_topology(s, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, UN, NET, MON):
-    NET[2][:] = T_y[s]
-    NET[3][:] = T_dead[s]
-    NET[4][:] = T_loads[s, 0]
-    NET[5][:] = T_loads[s, 1]
-    NET[6][:] = T_loads[s, 2]
-    NET[7][:] = T_loads[s, 3]
-    MON[7][:] = T_mon[s]
-    UN[6][:] = T_alive[s]
-    UN[8][:, :] = T_sig0[s]
+@njit(cache=True, error_model="numpy")
+def _load_topology(s, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, UN, NET, MON):
+    """Topology segment ``s`` into the kernels' arrays, as run_segments loads it after an
+    event (Y values, dead buses, loads, monitored-branch status and two-ports, unit status,
+    reference offsets)."""
+    _copy(NET[2], T_y[s])
+    _copy(NET[3], T_dead[s])
+    _copy(NET[4], T_loads[s, 0])
+    _copy(NET[5], T_loads[s, 1])
+    _copy(NET[6], T_loads[s, 2])
+    _copy(NET[7], T_loads[s, 3])
+    _copy(MON[7], T_mon[s])
+    _copy(MON[3], T_myaa[s])
+    _copy(MON[4], T_myab[s])
+    _copy(UN[6], T_alive[s])
+    sig0 = UN[8]
+    for r in range(sig0.shape[0]):
+        _copy(sig0[r], T_sig0[s, r])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _branch_p(z, nx, m, MON):
     (m_unit, m_a, m_b, m_yaa, m_yab, m_lam, m_p0, m_on, m_la, m_lb) = MON
     a, bb = m_a[m], m_b[m]
@@ -111,7 +119,7 @@ def _branch_p(z, nx, m, MON):
     return (va * np.conj(ia)).real
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _held(jl, F, UN, mask):
     """mask[i] = the differential state i is held at a limit (its applied derivative and
     its Jacobian row are exactly zero: a non-windup limit's lock, whose UPDATE puts the
@@ -131,8 +139,8 @@ def _held(jl, F, UN, mask):
             mask[i] = h
 
 
-@njit(cache=True)
-def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, FAM, UNa, UNb, UNc, NET, MON,
+@njit(cache=True, error_model="numpy")
+def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, FAM, UNa, UNb, UNc, NET, MON,
              LU, EL, mode_idx, dJw, dJv, grad, stats):
     """The adjoint sweep from the last point down to point k_stop + 1 (contributions of the
     steps before k_stop are left out: the caller puts k_stop where the feedback is still
@@ -167,10 +175,11 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, F
     next_kind = 0
     c_next = 0.0
     cur_seg = -1
+    f_ujd, f_jd = np.int64(UPDATE | JAC | DPCOL), np.int64(JAC | DPCOL)   # typed flags: one evaluate entry
     for k in range(K, k_stop, -1):
         s = seg[k]
         if s != cur_seg:
-            _load_topology(s, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, UNa, NET, MON)
+            _load_topology(s, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, UNa, NET, MON)
             cur_seg = s
         jump = seg[k - 1] != s
         c = 0.0 if jump else 0.5 * (tt[k] - tt[k - 1])
@@ -202,7 +211,7 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, F
                             mu[nx + 2 * b + 1] += m * jl[u, r, ns + 2 * q + 1]
         # ---- the modes of step k (decided at z_{k-1}) and the Jacobian there -----------
         zbuf[:] = Z[k - 1]
-        evaluate(zbuf, F_p, UPDATE | JAC | DPCOL, FAM, Pc, NET, MON, zc)
+        evaluate(zbuf, F_p, f_ujd, FAM, Pc, NET, MON, zc)
         stats[1] += 1
         for q in range(nmode):
             modes_cur[q] = fb[mode_idx[q]]
@@ -217,7 +226,7 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, F
         else:
             Cu = Xb
             zbuf[:] = Z[k]
-            evaluate(zbuf, F, JAC | DPCOL, FAM, Cu, NET, MON, zc)
+            evaluate(zbuf, F, f_jd, FAM, Cu, NET, MON, zc)
             stats[1] += 1
         # ---- + ∂j_k/∂z_k --------------------------------------------------------------
         gs = Cu[9]
@@ -280,10 +289,11 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, F
         _held(Pc[10], F_p, UNa, held_k)
         if jump:
             held_j[:] = held_k
-            _load_topology(seg[k - 1], T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, UNa, NET, MON)
+            _load_topology(seg[k - 1], T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, UNa, NET,
+                           MON)
             cur_seg = seg[k - 1]
             zbuf[:] = Z[k - 1]
-            evaluate(zbuf, F_p, UPDATE | JAC | DPCOL, FAM, Xb, NET, MON, zc)
+            evaluate(zbuf, F_p, f_ujd, FAM, Xb, NET, MON, zc)
             stats[1] += 1
             _held(Xb[10], F_p, UNa, held_k)
         # ---- next (earlier) step ---------------------------------------------------------
@@ -327,9 +337,9 @@ def gains_gradient(system, traj, dJw: np.ndarray, dJv: np.ndarray, k_stop: int =
     Z[:, nx + 1::2] = traj.V.imag
     grad = np.zeros(len(system.m_lam))
     stats = np.zeros(3, np.int64)
-    _, T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, _, _ = traj.topology
+    _, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, _, _ = traj.topology
     ok = backward(Z, np.ascontiguousarray(traj.t), np.ascontiguousarray(traj.segment, dtype=np.int64), int(k_stop),
-                  T_y, T_dead, T_loads, T_mon, T_alive, T_sig0, system.FAM, _unit_buffers(system),
+                  T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, system.FAM, _unit_buffers(system),
                   _unit_buffers(system), _unit_buffers(system), system.NET, system.MON, system.LU, system.EL,
                   _mode_index(system), np.ascontiguousarray(dJw, dtype=float),
                   np.ascontiguousarray(dJv, dtype=float), grad, stats)

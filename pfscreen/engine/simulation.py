@@ -33,7 +33,10 @@ class Trajectory:
     branch_on: np.ndarray | None = None             # time × branch status (bool)
     stats: dict = field(default_factory=dict)
     x: np.ndarray | None = None                     # time × state (with states=True)
+    unit_island: np.ndarray | None = None           # time × unit: island number of each live unit (-1: none)
     segment: np.ndarray | None = None               # time: topology segment of each point (0 before any event)
+    overrides: list = field(default_factory=list)   # per segment: {branch: (yff, yft, ytf, ytt, from closed,
+                                                    #  to closed)} of branches open at one end or faulted along
     topology: tuple | None = None                   # the stacked topology arrays of every segment (run_segments')
 
 
@@ -61,7 +64,8 @@ def prepare_topologies(system, events: list, t_end: float):
     arrays = [system.topology_arrays(tp) for tp in topos]
     stack = lambda name: np.ascontiguousarray(np.stack([getattr(a, name) for a in arrays]))
     T = (np.array([g[0] for g in groups], float), stack("y_val"), stack("dead"), stack("loads"), stack("m_on"),
-         stack("u_alive"), stack("sig0"), stack("unit_island"), np.array([a.n_island for a in arrays], np.int64))
+         stack("m_yaa"), stack("m_yab"), stack("u_alive"), stack("sig0"), stack("unit_island"),
+         np.array([a.n_island for a in arrays], np.int64))
     return groups, topos, arrays, T
 
 
@@ -131,4 +135,6 @@ def integrate(system, events: list, t_end: float, opts: Options | None = None, s
     return Trajectory(rec_t[:n].copy(), rec_z[:n, :ng].copy(), Vr + 1j * Vi, sigs,
                       alive, status, message, t_unst, islands,
                       np.array([tp.branch_on for tp in topos])[sg], st,
-                      rec_z[:n, ng + 2 * nb:].copy() if states else None, sg.copy(), T)
+                      rec_z[:n, ng + 2 * nb:].copy() if states else None,
+                      np.array([a.unit_island for a in arrays])[sg], sg.copy(),
+                      [dict(a.override) for a in arrays[:seg + 1]], T)

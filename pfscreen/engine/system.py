@@ -26,7 +26,7 @@ from pfscreen.case.model import Case
 from pfscreen.errors import InputError
 from pfscreen.models import registry
 from pfscreen.models.base import F, KERNEL_SIG, N_SIGNALS, SIG, UPDATE, Y, InitError
-from pfscreen.network.admittance import branches, shunt_admittance
+from pfscreen.network.admittance import branches, faulted_two_port, one_end_shunt, shunt_admittance
 from pfscreen.network.sparse import analyze
 
 ROLE_ORDER = ("machine", "governor", "stabilizer", "exciter")    # state layout within a unit
@@ -77,16 +77,23 @@ class TopologyArrays:
     dead: np.ndarray
     loads: np.ndarray          # (4, nb): constant current (re, im), constant power (re, im)
     m_on: np.ndarray
+    m_yaa: np.ndarray          # monitored branches' two-port seen from the measuring end
+    m_yab: np.ndarray
     u_alive: np.ndarray
     sig0: np.ndarray
     unit_island: np.ndarray
     n_island: int
     summary: dict
+    override: dict             # branch -> (yff, yft, ytf, ytt, from closed, to closed): the
+                               # branches open at one end or faulted along their length
 
 
 @dataclass
 class Topology:
-    """What events change (restored by System.reset)."""
+    """What events change (restored by System.reset). A branch's breakers are
+    ``end_closed`` (from, to); ``branch_on`` is "both ends closed" (the branch connects
+    its buses), kept in step by ``events.apply``. A branch closed at one end only is the
+    shunt it leaves at that end; ``line_fault`` holds faults along branches."""
     branch_on: np.ndarray              # (n_branch,) bool
     fault_y: dict = field(default_factory=dict)     # bus index -> complex shunt admittance
     unit_alive: np.ndarray = None      # (n_units,) bool
@@ -94,10 +101,13 @@ class Topology:
     load_scale: np.ndarray = None      # (n_load,) factor on every part
     dvref: np.ndarray = None           # (n_units,)
     dpref: np.ndarray = None           # (n_units,)
+    end_closed: np.ndarray = None      # (n_branch, 2) bool: the from- and to-end breakers
+    line_fault: dict = field(default_factory=dict)  # branch index -> (fraction from the from end, admittance)
 
     def copy(self) -> "Topology":
         return Topology(self.branch_on.copy(), dict(self.fault_y), self.unit_alive.copy(), self.load_on.copy(),
-                        self.load_scale.copy(), self.dvref.copy(), self.dpref.copy())
+                        self.load_scale.copy(), self.dvref.copy(), self.dpref.copy(), self.end_closed.copy(),
+                        dict(self.line_fault))
 
 
 class System:
@@ -285,6 +295,8 @@ class System:
         self.m_b = np.array([r[3] for r in rows], np.int64)
         self.m_yaa = np.array([r[4] for r in rows], complex)
         self.m_yab = np.array([r[5] for r in rows], complex)
+        self.m_yaa0, self.m_yab0 = self.m_yaa.copy(), self.m_yab.copy()     # restored after a special topology
+        self.m_at_from = np.array([r[2] == br.f[r[1]] for r in rows], bool)    # measured at the from end
         self.m_lam = np.array([r[6] for r in rows], float)
         V = self.pf.V
         ia = self.m_yaa * V[self.m_a] + self.m_yab * V[self.m_b]
@@ -446,7 +458,7 @@ class System:
         n_load = len(self.case.loads)
         return Topology(self.br.in_service.copy(), {}, np.ones(self.ng, bool),
                         np.array([ld.in_service for ld in self.case.loads], bool), np.ones(n_load),
-                        np.zeros(self.ng), np.zeros(self.ng))
+                        np.zeros(self.ng), np.zeros(self.ng), np.repeat(self.br.in_service[:, None], 2, axis=1), {})
 
     def _pack(self):
         from pfscreen.engine.kernels import (M_N, M_NM, M_NP, M_NS, M_NU, M_NY, M_NZ, N_META, O_FO, O_IN, O_JU, O_JX,
@@ -579,6 +591,8 @@ class System:
         self.dead[:] = ta.dead
         self.ld_ip[:], self.ld_iq[:], self.ld_sp[:], self.ld_sq[:] = ta.loads
         self.m_on[:] = ta.m_on
+        self.m_yaa[:], self.m_yab[:] = ta.m_yaa, ta.m_yab
+        self.branch_override = ta.override
         self.u_alive[:] = ta.u_alive
         self.sig0_run[:] = ta.sig0
         self.unit_island, self.n_island = ta.unit_island, ta.n_island
@@ -591,14 +605,22 @@ class System:
         and unit status (faults and load changes only touch the diagonal)."""
         br = self.br
         on = t.branch_on
-        key = on.tobytes() + t.unit_alive.tobytes()
+        # branches closed at one end only, and faulted along their length, are added one
+        # by one (_special_branches); their two-ports also serve the monitored branches
+        special = sorted(set(np.flatnonzero(t.end_closed.any(axis=1) & ~on).tolist()) | set(t.line_fault))
+        key = (on.tobytes() + t.unit_alive.tobytes() + t.end_closed.tobytes()
+               + repr(sorted(t.line_fault.items())).encode())
         cached = self._topo_cache.get(key)
         if cached is None:
             y = np.zeros(len(self.y_idx), complex)
-            np.add.at(y, self.pos_ff[on], br.Yff[on])
-            np.add.at(y, self.pos_ft[on], br.Yft[on])
-            np.add.at(y, self.pos_tf[on], br.Ytf[on])
-            np.add.at(y, self.pos_tt[on], br.Ytt[on])
+            plain = on.copy()
+            plain[special] = False
+            np.add.at(y, self.pos_ff[plain], br.Yff[plain])
+            np.add.at(y, self.pos_ft[plain], br.Yft[plain])
+            np.add.at(y, self.pos_tf[plain], br.Ytf[plain])
+            np.add.at(y, self.pos_tt[plain], br.Ytt[plain])
+            d_special = np.zeros(self.nb, complex)
+            override = self._special_branches(t, special, y, d_special)
             # islands: buses connected by closed branches; one without a live unit is dead
             nb = self.nb
             g = sp.coo_matrix((np.ones(int(on.sum())), (br.f[on], br.t[on])), shape=(nb, nb))
@@ -612,12 +634,12 @@ class System:
             island = np.where(t.unit_alive, renum[comp[self.unit_bus]], -1).astype(np.int64)
             summary = {"islands": int(n_comp), "energized_islands": int(live.sum()),
                        "dead_buses": [self.case.buses[i].key for i in np.flatnonzero(dead)]}
-            cached = (y, dead, island, int(live.sum()), summary)
+            cached = (y, d_special, override, dead, island, int(live.sum()), summary)
             if len(self._topo_cache) < 256:
                 self._topo_cache[key] = cached
-        y_br, dead, island, n_island, summary = cached
+        y_br, d_special, override, dead, island, n_island, summary = cached
         y = y_br.copy()
-        diag = self.y_shunt.copy()
+        diag = self.y_shunt + d_special
         w = t.load_on * t.load_scale
         np.add.at(diag, self.load_bus, np.conj(self.load_y) * w)    # drawn I = conj(y) V
         for b, yf in t.fault_y.items():
@@ -627,11 +649,47 @@ class System:
         for row, src in enumerate((self.load_i.real, self.load_i.imag, self.load_s.real, self.load_s.imag)):
             np.add.at(loads[row], self.load_bus, src * w)
         m_on = on[self.m_branch].astype(float) if len(self.m_branch) else np.zeros(0)
+        m_yaa, m_yab = self.m_yaa0.copy(), self.m_yab0.copy()
+        for m in np.flatnonzero(np.isin(self.m_branch, special)):
+            yff, yft, ytf, ytt, cf, ct = override[int(self.m_branch[m])]
+            mine, other = (cf, ct) if self.m_at_from[m] else (ct, cf)
+            m_on[m] = float(mine)
+            if mine and other:
+                m_yaa[m], m_yab[m] = (yff, yft) if self.m_at_from[m] else (ytt, ytf)
+            elif mine:       # measured at the closed end of a branch open at the other
+                m_yaa[m] = one_end_shunt(yff, yft, ytf, ytt, 0 if self.m_at_from[m] else 1)
+                m_yab[m] = 0.0
         sig0 = self.sig0.copy()
         sig0[SIG["DVREF"]] = t.dvref
         sig0[SIG["DPREF"]] = t.dpref
-        return TopologyArrays(y, dead, loads, m_on, t.unit_alive.astype(float), sig0, island, n_island,
-                              dict(summary))
+        return TopologyArrays(y, dead, loads, m_on, m_yaa, m_yab, t.unit_alive.astype(float), sig0, island,
+                              n_island, dict(summary), dict(override))
+
+    def _special_branches(self, t: Topology, special, y, diag) -> dict:
+        """Add the branches closed at one end only or faulted along their length to Y
+        (``y`` the CSR values, ``diag`` the diagonal being built); returns, per such
+        branch, its effective two-port and end status (yff, yft, ytf, ytt, from closed,
+        to closed), for the branch flows and the monitored branches."""
+        out = {}
+        br = self.br
+        for k in special:
+            if k in t.line_fault:
+                at, yf = t.line_fault[k]
+                yff, yft, ytf, ytt = faulted_two_port(self.case.branches[k], at, yf)
+            else:
+                yff, yft, ytf, ytt = br.Yff[k], br.Yft[k], br.Ytf[k], br.Ytt[k]
+            cf, ct = bool(t.end_closed[k, 0]), bool(t.end_closed[k, 1])
+            if cf and ct:
+                y[self.pos_ff[k]] += yff
+                y[self.pos_ft[k]] += yft
+                y[self.pos_tf[k]] += ytf
+                y[self.pos_tt[k]] += ytt
+            elif cf:
+                diag[br.f[k]] += one_end_shunt(yff, yft, ytf, ytt, 0)
+            elif ct:
+                diag[br.t[k]] += one_end_shunt(yff, yft, ytf, ytt, 1)
+            out[k] = (complex(yff), complex(yft), complex(ytf), complex(ytt), cf, ct)
+        return out
 
     # ------------------------------------------------------------------------------
     def residual(self, z, flags=0) -> np.ndarray:

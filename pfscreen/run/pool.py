@@ -28,6 +28,7 @@ import signal
 import sys
 import threading
 from collections import deque
+from contextlib import contextmanager
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Callable
@@ -83,12 +84,32 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
+def worker_state(case, options, metric) -> dict:
+    """What a worker keeps for one case: the case, its options and one Simulator per
+    load scale (built on first use)."""
+    return {"case": case, "options": options, "metric": metric, "sims": {}}
+
+
+@contextmanager
+def using_state(state: dict):
+    """Run tasks against ``state`` (a :func:`worker_state`) instead of this process's
+    pool state: an executor whose workers serve several cases binds one per batch."""
+    global _W
+    old, _W = _W, state
+    try:
+        yield
+    finally:
+        _W = old
+
+
 def _init_worker(case, options, metric, ignore_sigint=True):
+    from pfscreen.run.threads import single_blas_thread
+    single_blas_thread()                       # the pool is the parallelism: no BLAS threads on top
     if ignore_sigint:
         signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent handles Ctrl-C
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _W.clear()
-    _W.update(case=case, options=options, metric=metric, sims={})
+    _W.update(worker_state(case, options, metric))
     # a fork inherits the parent's warm-up Simulator for this very case: reuse it
     pre = _PREBUILT.get(id(case))
     if pre is not None and pre.case is case and pre.options == options and pre.metric_options == metric:
@@ -116,6 +137,22 @@ def sim_task(scale: float, bus: int, duration: float, x, gains, keep: bool = Fal
     return ("sim", float(scale), bus, float(duration), x, tuple(map(float, gains)), keep)
 
 
+def event_task(scale: float, events, gains, keep: bool = False, criteria=None, t_end=None) -> tuple:
+    """The task of one run of a timed event list (engine Events) with the security
+    ``criteria`` (a ``studies.criteria.Criteria``, whose stability rule decides the
+    verdict; None: the spread rule and no criteria)."""
+    return ("events", float(scale), tuple(events), tuple(map(float, gains)), keep, criteria, t_end)
+
+
+def cct_event_task(scale: float, events, clearing, gains, criteria, start: float, tol: float,
+                   max_duration: float) -> tuple:
+    """The task of a critical clearing time search on an event list: the events at
+    indices ``clearing`` (and every later one with them) are moved, the duration from
+    the first fault to them bisected, under the stability rule of ``criteria``."""
+    return ("cct_events", float(scale), tuple(events), tuple(clearing), tuple(map(float, gains)), criteria,
+            float(start), float(tol), float(max_duration))
+
+
 def run_task(task: tuple) -> dict:
     """Execute one task in this process. Never raises: failures come back as results.
     ``task_s`` in the result is the time the task took here (for pool utilization)."""
@@ -135,6 +172,10 @@ def _run_task(task: tuple) -> dict:
             return _task_cct(*task[1:])
         if kind == "grad":
             return _task_grad(*task[1:])
+        if kind == "events":
+            return _task_events(*task[1:])
+        if kind == "cct_events":
+            return _task_cct_events(*task[1:])
         if kind == "crash":          # for tests of crash isolation
             os._exit(13)
         raise ValueError(f"unknown task kind {kind!r}")
@@ -174,18 +215,48 @@ def _task_grad(scale, bus, duration, x, gains):
                 adjoint=g.stats)
 
 
+def _task_events(scale, events, gains, keep=False, criteria=None, t_end=None):
+    from pfscreen.studies.metrics import normalize_summary
+    sim = _simulator(scale)
+    sim.set_gains(np.asarray(gains, dtype=float))
+    res = sim.run(events=list(events), t_end=t_end, keep=keep, criteria=criteria)
+    out = normalize_summary(res.summary(), res.t_clear, float(res.t[-1]), res.t_clear + sim.metric_options.T)
+    if keep:
+        out["trajectory"] = res
+    return out
+
+
 def _task_cct(scale, bus, x, gains, start, tol, max_duration):
     """Critical clearing time by bisection on the fault duration (loss of synchronism)."""
     from pfscreen.studies.simulate import Fault
     sim = _simulator(scale)
     sim.set_gains(np.asarray(gains, dtype=float))
+    return _bisect(lambda d: sim.run(Fault(bus, d, x=x), keep=False), start, tol, max_duration)
+
+
+def _task_cct_events(scale, events, clearing, gains, criteria, start, tol, max_duration):
+    """Critical clearing time of an event list (see ``cct_event_task``)."""
+    from pfscreen.studies.sequence import shift_clearing
+    if not clearing or not any(e.action in ("fault", "line_fault") for e in events):
+        return {"status": "ok", "cct": float("nan"), "simulations": 0,
+                "message": "no fault cleared by marked events: no critical clearing time"}
+    sim = _simulator(scale)
+    sim.set_gains(np.asarray(gains, dtype=float))
+    rule = criteria.stability.rule if criteria is not None else "spread"
+    return _bisect(lambda d: sim.run(events=shift_clearing(list(events), list(clearing), d), keep=False, rule=rule),
+                   start, tol, max_duration)
+
+
+def _bisect(run, start, tol, max_duration):
+    """The largest clearing time d (within ``tol``) for which ``run(d)`` stays stable:
+    grow or shrink from ``start`` by 1.5× to bracket it, then bisect."""
     n = 0
 
     def stable(d):
         nonlocal n
         n += 1
-        r = sim.run(Fault(bus, d, x=x), keep=False)
-        if r.status == "newton_failed":
+        r = run(d)
+        if r.status == "newton_failed" or r.status == "failed":
             raise RuntimeError(f"simulation failed at duration {d:.4f} s: {r.message}")
         return r.stable
 
@@ -231,24 +302,103 @@ _KERNELS_LOADED = False
 _PREBUILT: dict = {}     # id(case) -> Simulator built in the parent, inherited by forks
 
 
+def warm_kernels(case, state: dict | None = None) -> None:
+    """Load (compiling and caching them where numba's cache lacks them) every compiled
+    kernel a task on ``case`` uses, by a short fault that touches them all (events,
+    outputs). ``state``: a :func:`worker_state` whose Simulator for the case's scale is
+    built and used for this (a worker's first task then finds it ready). Raises what the
+    case raises (no power flow, ...).
+
+    Processes sharing numba's cache directory never write it at once: the first to warm
+    a kind of case holds a lock file there while it compiles and writes, the others wait,
+    and it then notes the kind in the lock file; a kind noted there is warmed by any
+    number of processes at once (they only read the cache), so a hundred workers starting
+    on a warm cache do not queue."""
+    from pfscreen.studies.simulate import Fault, Simulator
+
+    def warm():
+        if state is None:
+            sim = Simulator(case)
+        else:
+            with using_state(state):
+                sim = _simulator(case.scale)
+        res = sim.run(Fault(case.buses[0].key, 0.01), t_end=case.fault_time + 0.03, keep=True,
+                      states=bool(len(sim.system.m_lam)))
+        if len(sim.system.m_lam):         # the adjoint's entries too (gradient tasks)
+            from pfscreen.engine.adjoint import gains_gradient
+            gains_gradient(sim.system, res.trajectory, np.zeros_like(res.omega), np.zeros_like(res.v))
+
+    _with_cache_lock(_kernel_kind(case), warm)
+
+
+def _kernel_kind(case) -> str:
+    """What decides which compiled kernels a case's tasks load: the device models, the
+    load model and the network size, with the numba and Python versions (numba keys its
+    cache entries on them)."""
+    import hashlib
+    import numba
+    models = sorted({d.model for g in case.generators
+                     for d in (g.machine, g.exciter, g.governor, g.stabilizer) if d is not None})
+    text = "|".join([numba.__version__, sys.version.split()[0], repr(getattr(case, "load_model", None)),
+                     str(len(case.buses)), *models])
+    return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+def _with_cache_lock(kind: str, fn) -> None:
+    """Run ``fn`` with the cache directory's lock file: shared where ``kind`` is noted in
+    it (the cache holds its kernels), else exclusive and then noted. Without a cache
+    directory, or where the lock cannot be made, ``fn`` runs unlocked."""
+    d = os.environ.get("NUMBA_CACHE_DIR") or ""
+    fd = None
+    try:
+        import fcntl
+        if d:
+            os.makedirs(d, exist_ok=True)
+            fd = os.open(os.path.join(d, ".pfscreen-warm.lock"), os.O_CREAT | os.O_RDWR | os.O_CLOEXEC, 0o644)
+    except (OSError, ImportError):
+        fd = None
+    if fd is None:
+        fn()
+        return
+
+    def noted() -> bool:
+        os.lseek(fd, 0, os.SEEK_SET)
+        return kind in os.read(fd, 1 << 20).decode(errors="replace").split()
+
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH)
+        except OSError:                         # a file system without locks
+            fn()
+            return
+        if not noted():
+            fcntl.flock(fd, fcntl.LOCK_EX)      # (releases the shared lock while it waits)
+            if not noted():
+                fn()
+                try:
+                    os.lseek(fd, 0, os.SEEK_END)
+                    os.write(fd, (kind + "\n").encode())
+                except OSError:                 # a full disk: the next warm-up is exclusive again
+                    pass
+                return
+            fcntl.flock(fd, fcntl.LOCK_SH)      # a sibling has just warmed it
+        fn()
+    finally:
+        os.close(fd)                            # closing releases the lock
+
+
 def _load_kernels(case, options, metric) -> None:
     """Load the compiled kernels in the parent once, so forked workers inherit them
     instead of each spending ~0.2 s loading them from numba's cache; and build the
     case's Simulator here, so the workers inherit that too."""
     global _KERNELS_LOADED
-    from pfscreen.studies.simulate import Fault, Simulator
+    from pfscreen.studies.simulate import Simulator
     try:
         if id(case) not in _PREBUILT:
             _PREBUILT.clear()
             _PREBUILT[id(case)] = Simulator(case, options, metric)
         if not _KERNELS_LOADED:
-            # a short fault touches every kernel entry a task uses (events, outputs)
-            sim = Simulator(case)
-            res = sim.run(Fault(case.buses[0].key, 0.01), t_end=case.fault_time + 0.03, keep=True, states=True)
-            if len(sim.system.m_lam):         # the adjoint's entries too (gradient tasks)
-                import numpy as _np
-                from pfscreen.engine.adjoint import gains_gradient
-                gains_gradient(sim.system, res.trajectory, _np.zeros_like(res.omega), _np.zeros_like(res.v))
+            warm_kernels(case)
             _KERNELS_LOADED = True
     except Exception:  # noqa: BLE001 - only a warm-up; the workers report real errors
         _PREBUILT.pop(id(case), None)

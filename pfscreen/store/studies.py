@@ -24,7 +24,8 @@ import h5py
 import numpy as np
 
 from pfscreen.errors import OutputError
-from pfscreen.store.results import (ResultFile, _json_default, append, inputs_digest, load_work, save_work,
+from pfscreen.store.results import (ResultFile, _json_default, append, case_inputs, inputs_digest, load_work,
+                                    save_work,
                                     trajectory_bytes,
                                     write_gains_group, write_table, write_trajectory)
 from pfscreen.studies.metrics import RUN_STATUSES, classify
@@ -75,8 +76,8 @@ def check_summary(r, m_bar: float, what: str) -> dict:
 # ---------------------------------------------------------------------------------
 # screen
 
-def screen_digest(case, cset, options: dict) -> str:
-    return inputs_digest(case.text, case.scale, cset.text, case.gains(), options)
+def screen_digest(case, cset, options: dict, init_notes: list | None = None) -> str:
+    return inputs_digest(case_inputs(case, init_notes), case.scale, cset.text, case.gains(), options)
 
 
 def check_screen_work(h5: h5py.File, n_contingencies: int, n_scan: int, m_bar: float) -> dict:
@@ -102,13 +103,13 @@ def check_screen_work(h5: h5py.File, n_contingencies: int, n_scan: int, m_bar: f
 
 
 def screen_file(output, case, cset, options: dict, *, m_bar: float, n_scan: int = 0, overwrite: bool = False,
-                resume: bool = False) -> ResultFile:
+                resume: bool = False, init_notes: list | None = None) -> ResultFile:
     """The ResultFile of a screening run (enter it; ``rf.done`` holds the finished work
-    of a resumed run)."""
+    of a resumed run). ``init_notes``: the limits widened at t = 0 (``System.init_notes``)."""
     n = len(cset)
     return ResultFile(output, "screen", overwrite=overwrite, resume=resume, options=options, case=case,
                       extra_inputs={"faults_file": str(cset.file), "faults_text": cset.text},
-                      digest=screen_digest(case, cset, options),
+                      digest=screen_digest(case, cset, options, init_notes), init_notes=init_notes,
                       check=lambda h5: check_screen_work(h5, n, n_scan, m_bar))
 
 
@@ -148,6 +149,7 @@ def write_screen(rf: ResultFile, res) -> None:
         g.attrs["U"] = json.dumps(res.unstable_set)
         g.attrs["thresholds_calibrated"] = res.calibrated
         rf.h5.attrs["p_sys"] = res.p_sys
+        write_ranking(rf.h5, res)
         if res.scans:
             sg = rf.h5.require_group("scans")
             for name, sc in res.scans.items():
@@ -164,13 +166,46 @@ def write_screen(rf: ResultFile, res) -> None:
     rf.flush()
 
 
+RANKING_CRITERIA = ("stability", "voltage", "frequency", "damping")
+
+
+def write_ranking(h5: h5py.File, res) -> None:
+    """``/ranking``: the contingencies most severe first, one dataset per column (rank,
+    name, severity_class, severity, status, stability_rule, message, and per criterion
+    ``<criterion>_status``, ``_value``, ``_limit``, ``_stress``, ``_worst``, ``_t``), plus
+    ``criteria_json`` (each row's whole criteria record). Rewritten whole."""
+    if "ranking" in h5:
+        del h5["ranking"]
+    g = h5.create_group("ranking")
+    rows = res.ranking
+    strs = h5py.string_dtype()
+    g.create_dataset("rank", data=np.array([c.rank for c in rows], np.int64))
+    g.create_dataset("name", data=np.array([c.name for c in rows], dtype=strs))
+    g.create_dataset("severity_class", data=np.array([c.severity_class for c in rows], np.int64))
+    g.create_dataset("severity", data=np.array([c.severity for c in rows], float))
+    for k in ("status", "stability_rule", "message", "events"):
+        g.create_dataset(k, data=np.array([str(getattr(c, k)) for c in rows], dtype=strs))
+    for name in RANKING_CRITERIA:
+        recs = [c.criteria.get(name, {}) for c in rows]
+        g.create_dataset(f"{name}_status", data=np.array([r.get("status", "not_assessed") for r in recs], dtype=strs))
+        for k in ("value", "limit", "stress", "t"):
+            g.create_dataset(f"{name}_{k}", data=np.array([math.nan if r.get(k) is None else float(r[k])
+                                                           for r in recs], float))
+        g.create_dataset(f"{name}_worst", data=np.array([str(r.get("worst") or "") for r in recs], dtype=strs))
+    g.create_dataset("criteria_json", data=np.array([json.dumps(c.criteria, default=_json_default) for c in rows],
+                                                    dtype=strs))
+    g.attrs["order"] = "severity class (3 unstable, 2 no verdict, 1 a criterion violated, 0 all met), then index"
+
+
 # ---------------------------------------------------------------------------------
 # optimize
 
-def optimize_file(output, case, cset, options: dict, *, overwrite: bool = False) -> ResultFile:
+def optimize_file(output, case, cset, options: dict, *, overwrite: bool = False,
+                  init_notes: list | None = None) -> ResultFile:
     return ResultFile(output, "optimize", overwrite=overwrite, options=options, case=case,
                       extra_inputs={"faults_file": str(cset.file), "faults_text": cset.text},
-                      digest=inputs_digest(case.text, case.scale, cset.text, case.gains(), options))
+                      digest=inputs_digest(case_inputs(case, init_notes), case.scale, cset.text, case.gains(),
+                                           options), init_notes=init_notes)
 
 
 class OptimizeRecorder:
@@ -218,8 +253,8 @@ def write_optimize(rf: ResultFile, res, cset, names, lam0) -> None:
 # ---------------------------------------------------------------------------------
 # sweep
 
-def sweep_digest(case, cset, options: dict) -> str:
-    return inputs_digest(case.text, cset.text, case.gains(), options)
+def sweep_digest(case, cset, options: dict, init_notes: list | None = None) -> str:
+    return inputs_digest(case_inputs(case, init_notes), cset.text, case.gains(), options)
 
 
 def check_sweep_work(h5: h5py.File, names, n_contingencies: int, scales, m_bar: float) -> dict | None:
@@ -245,7 +280,7 @@ def check_sweep_work(h5: h5py.File, names, n_contingencies: int, scales, m_bar: 
               "message", "simulations"}
     for i, it in items:
         if not isinstance(it, dict) or not isinstance(it.get("record"), dict) or \
-                not isinstance(it.get("gain_sets"), list) or set(it["record"]) != fields:
+                not isinstance(it.get("gain_sets"), list) or set(it["record"]) - {"init_notes"} != fields:
             raise _bad(f"work record scale/{i} is not a sweep record")
         r, sets = it["record"], it["gain_sets"]
         if not math.isclose(_num(r["scale"], nan_ok=False, what="scale"), float(scales[i]), rel_tol=1e-9):
@@ -271,12 +306,12 @@ def check_sweep_work(h5: h5py.File, names, n_contingencies: int, scales, m_bar: 
 
 
 def sweep_file(output, case, cset, options: dict, scales, *, m_bar: float, overwrite: bool = False,
-               resume: bool = False) -> ResultFile:
+               resume: bool = False, init_notes: list | None = None) -> ResultFile:
     names = case.gain_names()
     n = len(cset)
     return ResultFile(output, "sweep", overwrite=overwrite, resume=resume, options=options, case=case,
                       extra_inputs={"faults_file": str(cset.file), "faults_text": cset.text},
-                      digest=sweep_digest(case, cset, options),
+                      digest=sweep_digest(case, cset, options, init_notes), init_notes=init_notes,
                       check=lambda h5: check_sweep_work(h5, names, n, scales, m_bar))
 
 

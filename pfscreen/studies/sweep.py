@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -25,7 +25,8 @@ from pfscreen.io.contingencies import ContingencySet
 from pfscreen.engine.system import System
 from pfscreen.errors import InputError, PowerFlowError
 from pfscreen import limits
-from pfscreen.run.pool import Pool, sim_task
+from pfscreen.run.executor import Executor, ExecutorSpec, open_executor
+from pfscreen.run.pool import sim_task
 from pfscreen.studies.metrics import p_sys as system_penalty
 from pfscreen.studies.metrics import penalty_of, run_status
 from pfscreen.studies.optimization import OptimizeOptions, Optimizer
@@ -49,6 +50,7 @@ class ScaleRecord:
     p_sys_fixed: float = 0.0              # under λ⁰
     message: str = ""
     simulations: int = 0
+    init_notes: list = field(default_factory=list)   # limits widened at t = 0 (init_limits = extend)
 
     def as_dict(self):
         return self.__dict__.copy()
@@ -96,11 +98,13 @@ class SweepResult:
 
 
 def sweep(case: Case, cset: ContingencySet, scales, *, gains=None, jobs: int | None = None,
-          pool: Pool | None = None, opts: OptimizeOptions | None = None, done: list[dict] | None = None,
+          pool: Executor | None = None, opts: OptimizeOptions | None = None, done: list[dict] | None = None,
           on_scale: Callable[[ScaleRecord, list], None] | None = None, on_event=None,
-          options=None, metric=None) -> SweepResult:
+          options=None, metric=None, executor: ExecutorSpec | str | None = None) -> SweepResult:
     """Run the load sweep. ``done`` holds ScaleRecord dicts and gain sets of a previous,
-    interrupted run (from the output file) to continue from."""
+    interrupted run (from the output file) to continue from. Simulations run on ``pool``
+    or an executor opened for the call (``executor``, ``jobs``: as ``screen``)."""
+    cset.require_bus_faults("sweep-load")
     cset.check_against(case)
     names = case.gain_names()
     lam0 = np.zeros(len(names)) if gains is None else np.asarray(gains, dtype=float)
@@ -117,7 +121,7 @@ def sweep(case: Case, cset: ContingencySet, scales, *, gains=None, jobs: int | N
         found_at = [gs["found_at"] for gs in done["gain_sets"]]
         sims = int(sum(r.simulations for r in records))
     own = pool is None
-    pool = pool or Pool(case, options, metric, jobs)
+    pool = pool or open_executor(case, options, metric, jobs, executor)
     limits.check_case(case, pool.metric, pool.options.h, max([c.duration for c in cset] + [2.0]))
     stopped = ""
     try:
@@ -130,7 +134,7 @@ def sweep(case: Case, cset: ContingencySet, scales, *, gains=None, jobs: int | N
             cs = case.scaled(s)
             active = records[-1].active_set if records else 0
             try:
-                System(cs)            # power flow and a valid initial point
+                notes = System(cs).init_notes     # power flow and a valid initial point
             except (PowerFlowError, InputError) as exc:
                 what = "no power-flow solution" if isinstance(exc, PowerFlowError) else "no valid operating point"
                 rec = ScaleRecord(s, active, [], [], converged=False, p_sys=math.nan, p_sys_fixed=math.nan,
@@ -148,7 +152,8 @@ def sweep(case: Case, cset: ContingencySet, scales, *, gains=None, jobs: int | N
             st = [[run_status(r)[0] for r in out[k * len(cset):(k + 1) * len(cset)]]
                   for k in range(len(sets))]
             p_active = system_penalty(P[active], thr)
-            rec = ScaleRecord(s, active, P.tolist(), st, p_sys=p_active, p_sys_fixed=system_penalty(P[0], thr))
+            rec = ScaleRecord(s, active, P.tolist(), st, p_sys=p_active, p_sys_fixed=system_penalty(P[0], thr),
+                              init_notes=notes)
             if p_active > 0:
                 if on_event:
                     on_event({"event": "reoptimize", "scale": s, "from_set": active, "p_sys": p_active})
