@@ -29,12 +29,17 @@ elimination of ``kernels.build_and_factor``), Aᵀ [a; b] = [p; q] is solved by
 Sᵀ b = q - Bᵀ p (the transposed block LU, ``network/sparse.solve_transposed``) and
 a = A_xx⁻ᵀ (p - Cᵀ b).
 
-What is held fixed (the gradient of the discrete map on the forward run's own grid):
-the step sizes and instants, including those of located switching instants, and the
-modes. On runs where no limit switches this is exactly the derivative of what the
-simulator computes; where a limit switches, the derivative of the switching instant
-(the saltation term) is left out — see docs/gradients.md. A state clipped onto its
-limit by UPDATE is treated as unclipped (derivative 1).
+The step grid moves with λ too, and is differentiated (``_grid``): a step shortened to
+end on a located crossing has h = θ h_trial with θ = a/(a - b), the switching function at
+z_{k-1} and at the end of the (re-solved) trial step, so its adjoint adds ∂J/∂θ·∇a at
+z_{k-1} and a transposed solve for the trial step; the steps after it grow as 2 h_{k-1},
+a step ending on an event or t_end takes the rest of the segment, and the metric's
+quadrature weights move with the sample instants (∂J/∂t_k). The modes (limiter locks,
+which limit is hit in which step) and the event instants are held: on runs where every
+such decision stays the same under a small change of λ, this is the derivative of what
+the simulator computes, to the Newton tolerance (tests/test_gradients.py). A state put
+onto its limit by UPDATE is constant (derivative 0: the held mask); R_k of a located step
+is differentiated at its Newton solution (before that clipping).
 
 Cost per step: one residual-with-Jacobian evaluation at z_{k-1} (modes and the history
 term), one at z_k unless the modes did not change (then the previous one is reused),
@@ -140,12 +145,68 @@ def _held(jl, F, UN, mask):
 
 
 @njit(cache=True, error_model="numpy")
-def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, FAM, UNa, UNb, UNc, NET, MON,
-             LU, EL, mode_idx, dJw, dJv, grad, stats):
+def _lambda_term(mu, c, jump, zk, zp, jc, jp, gc, UN, MON, nx, dp_k, dp_p, grad):
+    """grad -= μᵀ ∂R/∂λ for the step from zp to zk (c = h/2; jump: c = 0, zp unused) with
+    jc, gc the local Jacobian and signal gradients at zk, jp the local Jacobian at zp
+    (their last column: ∂/∂DPREF)."""
+    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, _s, _s0, _g, _j, x_alg) = UN
+    m_unit, m_p0, m_on = MON[0], MON[6], MON[7]
+    nm = m_unit.shape[0]
+    Le = jc.shape[2] - 1
+    for mm in range(nm):
+        u = m_unit[mm]
+        kb = u_kb[u]
+        dp_k[mm] = -(m_on[mm] * _branch_p(zk, nx, mm, MON) - m_p0[mm]) / kb
+        if not jump:
+            dp_p[mm] = -(m_on[mm] * _branch_p(zp, nx, mm, MON) - m_p0[mm]) / kb
+    for mm in range(nm):
+        u = m_unit[mm]
+        if u_alive[u] == 0.0:
+            continue
+        x0, ns = u_xs[u], u_ns[u]
+        acc = 0.0
+        for r in range(ns):
+            i = x0 + r
+            if x_alg[i]:
+                acc += mu[i] * jc[u, r, Le] * dp_k[mm]
+            elif not jump:
+                acc -= c * mu[i] * (jc[u, r, Le] * dp_k[mm] + jp[u, r, Le] * dp_p[mm])
+        b = u_bus[u]
+        acc += (mu[nx + 2 * b] * gc[S_ITR, u, Le] + mu[nx + 2 * b + 1] * gc[S_ITI, u, Le]) * u_kb[u] * dp_k[mm]
+        grad[mm] -= acc
+
+
+@njit(cache=True, error_model="numpy")
+def _h_term(mu, Fk, Fp, UN):
+    """-μᵀ ∂R/∂h of a trapezoidal step, ∂R/∂h = -(f(z_k) + f(z_{k-1}))/2 on the
+    differential rows of live units (a tripped unit's rows are x_k - x_{k-1})."""
+    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, _s, _s0, _g, _j, x_alg) = UN
+    acc = 0.0
+    for u in range(u_bus.shape[0]):
+        if u_alive[u] == 0.0:
+            continue
+        x0 = u_xs[u]
+        for r in range(u_ns[u]):
+            i = x0 + r
+            if not x_alg[i]:
+                acc += mu[i] * (Fk[i] + Fp[i])
+    return 0.5 * acc
+
+
+@njit(cache=True, error_model="numpy")
+def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, FAM, UNa, UNb, UNc,
+             NET, MON, LU, EL, mode_idx, dJw, dJv, dJt, hdep, hfac, loc, L_th, L_ht, L_a, L_b, L_ga, L_gla, L_zt,
+             L_gb, L_glb, L_zn, grad, stats):
     """The adjoint sweep from the last point down to point k_stop + 1 (contributions of the
     steps before k_stop are left out: the caller puts k_stop where the feedback is still
-    exactly zero). Z: (K+1, N) points, tt their instants, seg their topology index;
-    dJw (K+1, ng) ∂J/∂OMEGA, dJv (K+1, nb) ∂J/∂|V|. grad (n_gains) receives dJ/dλ.
+    exactly zero). Z: (K+1, N) points, tt their instants (s), seg their topology index;
+    dJw (K+1, ng) ∂J/∂OMEGA, dJv (K+1, nb) ∂J/∂|V|, dJt (K+1) ∂J/∂t_k (1/s).
+    The step grid (``_grid``): hdep[k] how step k's candidate size depends on the past
+    (0 not, 1 = 2 h_{k-1}, 2 = t_stop - t_{k-1}), hfac[k] its halvings, loc[k] the row of
+    the located crossing that shortened it (-1: none) in the L_* arrays: θ, the trial step
+    (s), the switching function at both ends a, b, their gradients (∂a/∂z_{k-1}, ∂a/∂λ,
+    ∂b/∂z_trial, ∂b/∂λ), the trial point z_trial and the located step's Newton solution
+    z_newton (before UPDATE put states reaching a limit onto it). grad (n_gains) receives dJ/dλ.
     stats: [steps, Jacobian evaluations, factorizations]. False if a matrix is singular."""
     K = Z.shape[0] - 1
     N = Z.shape[1]
@@ -160,9 +221,14 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
     fb = FAM[2]
     nmode = mode_idx.shape[0]
     mu = np.zeros(N)
-    mu_next = np.zeros(N)
+    mu_next = np.zeros(N)          # μ_{k+1} (+ ν of its trial step): the identity part of B_{k+1}ᵀ
+    muc = np.zeros(N)
+    muc_next = np.zeros(N)         # c_{k+1} μ_{k+1} (+ c_trial ν): the Jacobian part of B_{k+1}ᵀ
+    inj = np.zeros(N)              # ∂J/∂z_{k} through a located crossing's a = zc(z_k)
+    nu = np.zeros(N)
     F = np.empty(N)
     F_p = np.empty(N)
+    F_k = np.empty(N)              # f(z_k) with the modes of step k (saved from the step after)
     zc = np.empty(max(1, FAM[6][-1] + NET[9].shape[0] + NET[10].shape[0]))
     zbuf = np.empty(N)
     modes_cur = np.empty(nmode)
@@ -173,8 +239,9 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
     held_k = np.zeros(nx, np.bool_)      # states the UPDATE at z_k put onto a limit (D_k = 0 there)
     held_j = np.zeros(nx, np.bool_)      # the same at the start of the jump after z_k
     next_kind = 0
-    c_next = 0.0
     cur_seg = -1
+    # the adjoints of the step grid, carried from step k+1: of t_{k+1} and of its candidate size
+    t_carry, hc_carry, hdep_carry = 0.0, 0.0, 0
     f_ujd, f_jd = np.int64(UPDATE | JAC | DPCOL), np.int64(JAC | DPCOL)   # typed flags: one evaluate entry
     for k in range(K, k_stop, -1):
         s = seg[k]
@@ -200,7 +267,7 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
                         i = x0 + r
                         if x_alg[i]:
                             continue
-                        m = mu_next[i] * c_next
+                        m = muc_next[i]
                         if m == 0.0:
                             continue
                         for j in range(ns):
@@ -226,9 +293,12 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
         else:
             Cu = Xb
             zbuf[:] = Z[k]
-            evaluate(zbuf, F, f_jd, FAM, Cu, NET, MON, zc)
+            evaluate(zbuf, F_k, f_jd, FAM, Cu, NET, MON, zc)
             stats[1] += 1
         # ---- + ∂j_k/∂z_k --------------------------------------------------------------
+        for i in range(N):
+            mu[i] += inj[i]
+            inj[i] = 0.0
         gs = Cu[9]
         for u in range(ng):
             w = dJw[k, u]
@@ -262,28 +332,49 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
         stats[2] += 1
         newton_solve_t(mu, Cu, LU, EL, nx)
         # ---- dJ/dλ -= μ_kᵀ C_k ----------------------------------------------------------
-        for mm in range(nm):
-            u = m_unit[mm]
-            kb = u_kb[u]
-            dp_k[mm] = -(m_on[mm] * _branch_p(Z[k], nx, mm, MON) - m_p0[mm]) / kb
-            if not jump:
-                dp_p[mm] = -(m_on[mm] * _branch_p(Z[k - 1], nx, mm, MON) - m_p0[mm]) / kb
-        jc, jp, gc = Cu[10], Pc[10], Cu[9]
-        for mm in range(nm):
-            u = m_unit[mm]
-            if u_alive[u] == 0.0:
-                continue
-            x0, ns = u_xs[u], u_ns[u]
-            acc = 0.0
-            for r in range(ns):
-                i = x0 + r
-                if x_alg[i]:
-                    acc += mu[i] * jc[u, r, Le] * dp_k[mm]
-                elif not jump:
-                    acc -= c * mu[i] * (jc[u, r, Le] * dp_k[mm] + jp[u, r, Le] * dp_p[mm])
-            b = u_bus[u]
-            acc += (mu[nx + 2 * b] * gc[S_ITR, u, Le] + mu[nx + 2 * b + 1] * gc[S_ITI, u, Le]) * u_kb[u] * dp_k[mm]
-            grad[mm] -= acc
+        _lambda_term(mu, c, jump, Z[k], Z[k - 1], Cu[10], Pc[10], Cu[9], UNa, MON, nx, dp_k, dp_p, grad)
+        for i in range(N):
+            muc[i] = c * mu[i]
+        # ---- the step grid: dJ/dh_k, and through a located crossing dJ/dθ -----------------
+        if jump or hdep[k] < 0:
+            t_carry, hc_carry, hdep_carry = 0.0, 0.0, 0      # an event instant is fixed
+        else:
+            tb = dJt[k] + t_carry - (hc_carry if hdep_carry == 2 else 0.0)
+            li = loc[k]
+            if li >= 0:
+                # R_k saw f at the Newton solution: a limit reached there was clipped only after
+                zbuf[:] = L_zn[li]
+                evaluate(zbuf, F_k, f_jd, FAM, Xb, NET, MON, zc)
+                stats[1] += 1
+            hb = tb + _h_term(mu, F_k, F_p, UNa) + (2.0 * hc_carry if hdep_carry == 1 else 0.0)
+            htb = hb
+            if li >= 0:
+                # h_k = θ h_trial, θ = a / (a - b): a at z_{k-1}, b at the trial step's end
+                th, ht, a, bz = L_th[li], L_ht[li], L_a[li], L_b[li]
+                htb = th * hb
+                thb = ht * hb
+                ab = -thb * bz / (a - bz) ** 2
+                bb = thb * a / (a - bz) ** 2
+                for i in range(N):
+                    inj[i] = ab * L_ga[li, i]
+                    nu[i] = bb * L_gb[li, i]
+                for mm in range(nm):
+                    grad[mm] += ab * L_gla[li, mm] + bb * L_glb[li, mm]
+                # the trial step R(z_trial, z_{k-1}, h_trial, λ) = 0: its own adjoint ν
+                zbuf[:] = L_zt[li]
+                evaluate(zbuf, F, f_jd, FAM, Xb, NET, MON, zc)
+                stats[1] += 1
+                if not build_and_factor(0.5 * ht, L_zt[li], Xb, NET, LU, EL):
+                    return False
+                stats[2] += 1
+                newton_solve_t(nu, Xb, LU, EL, nx)
+                _lambda_term(nu, 0.5 * ht, False, L_zt[li], Z[k - 1], Xb[10], Pc[10], Xb[9], UNa, MON, nx,
+                             dp_k, dp_p, grad)
+                htb += _h_term(nu, F, F_p, UNa)
+                for i in range(N):
+                    mu[i] += nu[i]
+                    muc[i] += 0.5 * ht * nu[i]
+            t_carry, hc_carry, hdep_carry = tb, hfac[k] * htb, hdep[k]
         stats[0] += 1
         # ---- the limits put onto at z_{k-1} (D_{k-1}), and at the start of the jump -------
         _held(Pc[10], F_p, UNa, held_k)
@@ -298,8 +389,9 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
             _held(Xb[10], F_p, UNa, held_k)
         # ---- next (earlier) step ---------------------------------------------------------
         mu, mu_next = mu_next, mu
+        muc, muc_next = muc_next, muc
+        F_k[:] = F_p                   # f(z_{k-1}) with its own modes: step k-1's f(z_k) if they hold
         next_kind = JUMP if jump else TRAP
-        c_next = c
         modes_next[:] = modes_cur
         Pn, Pc = Pc, Pn                # Cu (Pn or Xb) is not needed any more
     return True
@@ -322,13 +414,179 @@ def _unit_buffers(system):
     return UN[:7] + (np.zeros_like(sig), UN[8], g, j, UN[11])
 
 
-def gains_gradient(system, traj, dJw: np.ndarray, dJv: np.ndarray, k_stop: int = 0) -> tuple[np.ndarray, dict]:
-    """dJ/dλ for J with ∂J/∂OMEGA = dJw (points × units) and ∂J/∂|V| = dJv (points × buses)
-    along ``traj`` (engine.simulation.integrate with states=True: every state, the
-    topology segment of each point and the segments' arrays). The system's topology and modes are
+def _zc_unit_vars(system, q):
+    """The z indices and monitor indices a switching function depends on: a family
+    device's unit (its states, the voltages of its buses and of its monitored branches'
+    ends, its gains through DPREF) or a load's bus voltage."""
+    nx = system.nx
+    UN, MON = system.UN, system.MON
+    off = system.FAM[6]
+    if q >= off[-1]:                        # a load's low-voltage threshold: its bus voltage
+        j = q - off[-1]
+        npb = len(system.zc_pbus)
+        b = int(system.zc_pbus[j] if j < npb else system.zc_ibus[j - npb])
+        return np.array([nx + 2 * b, nx + 2 * b + 1]), np.zeros(0, np.int64)
+    k = int(np.searchsorted(off, q, side="right") - 1)
+    inst = system.instances[k]
+    nd = len(inst.units)
+    u = int(inst.units[(q - off[k]) % nd])
+    x0, ns = int(UN[2][u]), int(UN[3][u])
+    mons = np.flatnonzero(MON[0] == u)
+    buses = set(int(b) for b in UN[5][u, :UN[4][u]]) | {int(MON[1][m]) for m in mons} | {int(MON[2][m]) for m in mons}
+    idx = list(range(x0, x0 + ns)) + [nx + 2 * b + c for b in sorted(buses) for c in (0, 1)]
+    return np.array(idx, np.int64), mons.astype(np.int64)
+
+
+def _zc_gradient(system, z, q, scratch, delta=1e-6):
+    """∂zc_q/∂z (N) and ∂zc_q/∂λ (gains) at z with the modes in place, by central
+    differences over the variables it depends on (``_zc_unit_vars``; switching functions
+    are linear or smooth in them: truncation O(δ²) ~ 1e-12, round-off ~ 1e-10 relative)."""
+    F, zc = scratch
+    idx, mons = _zc_unit_vars(system, q)
+    g = np.zeros(system.N)
+    gl = np.zeros(len(system.m_lam))
+    f0 = np.int64(0)
+
+    def zc_at(zz):
+        evaluate(zz, F, f0, system.FAM, system.UN, system.NET, system.MON, zc)
+        return zc[q]
+    for i in idx:
+        zp = z.copy()
+        zp[i] += delta
+        up = zc_at(zp)
+        zp[i] -= 2 * delta
+        g[i] = (up - zc_at(zp)) / (2 * delta)
+    lam = system.MON[5]
+    for m in mons:
+        v = lam[m]
+        lam[m] = v + delta
+        up = zc_at(z.copy())
+        lam[m] = v - delta
+        gl[m] = (up - zc_at(z.copy())) / (2 * delta)
+        lam[m] = v
+    return g, gl
+
+
+GRID_TOL = 1e-9     # relative: a step of the candidate size to this is not shortened
+LOC_TOL = 1e-6      # relative: a located step reproduced to this is explained (the integrator
+                    # interpolates with zc at Newton's last-but-one iterate: ~1e-8 off here)
+
+
+def _grid(system, traj, Z, opts):
+    """How each accepted step's size came about (the integrator's rules, ``advance``):
+    the nominal step, twice the previous one after a shortened step, the rest of the
+    segment (a step ending on an event or t_end), halvings after a failed Newton, a
+    located crossing (h = θ h_trial with θ = a/(a-b) by linear interpolation of the
+    switching function between z_{k-1} and the trial step's end). The trial steps are
+    re-solved here. Returns the arrays ``backward`` takes and the number of steps whose
+    size could not be explained (their size is then held fixed)."""
+    from pfscreen.engine.integrator import newton
+    t, sg = np.asarray(traj.t), np.asarray(traj.segment)
+    K = len(t) - 1
+    N, nx = system.N, system.nx
+    h_nom = opts.h
+    hdep = np.zeros(K + 1, np.int64)
+    hfac = np.ones(K + 1)
+    loc = np.full(K + 1, -1, np.int64)
+    rows = []
+    unexplained = 0
+    seg_end = {int(s_): float(t[np.flatnonzero(sg == s_)[-1]]) for s_ in np.unique(sg)}
+    _, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, _, _ = traj.topology
+    cur = -1
+    F, R = np.empty(N), np.empty(N)
+    zc0, zc1 = np.empty(max(1, system.zc_n)), np.empty(max(1, system.zc_n))
+    nstat = np.zeros(5, np.int64)
+    UN, NET, MON, FAM = system.UN, system.NET, system.MON, system.FAM
+    h_prev = None
+    for k in range(1, K + 1):
+        if sg[k] != sg[k - 1]:
+            hdep[k] = -1
+            h_prev = None
+            continue
+        t_stop = seg_end[int(sg[k])]
+        hk = t[k] - t[k - 1]
+        if h_prev is None:
+            hc, dep = h_nom, 0
+        else:
+            hc, dep = (2.0 * h_prev, 1) if 2.0 * h_prev < h_nom else (h_nom, 0)
+        if t[k - 1] + hc > t_stop - 1e-9 * h_nom:
+            hc, dep = t_stop - t[k - 1], 2
+        h_prev = hk
+        hdep[k] = dep
+        if abs(hk - hc) <= GRID_TOL * hc:
+            continue
+        # shortened: re-solve the trial step(s) from z_{k-1} with its modes
+        if int(sg[k]) != cur:
+            _load_topology(int(sg[k]), T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, UN, NET, MON)
+            cur = int(sg[k])
+        zn = Z[k - 1].copy()
+        evaluate(zn, F, np.int64(UPDATE), FAM, UN, NET, MON, zc0)
+        fn = F[:nx].copy()
+        a_all = zc0.copy()
+        ht, fac, found = hc, 1.0, False
+        while ht >= opts.h_min and not found:
+            zk = Z[k - 1].copy()          # the integrator's predictor differs: same solution within tol
+            ok, _ = newton(zk, zn, fn, 0.5 * ht, F, R, zc1, FAM, UN, NET, MON, system.LU, system.EL, opts.tol,
+                           opts.max_iter, np.False_, np.zeros(1), nstat)
+            if not ok:
+                ht, fac = 0.5 * ht, 0.5 * fac
+                continue
+            if abs(hk - ht) <= GRID_TOL * ht:
+                found = True              # halvings only
+                break
+            # the crossing that puts the step's end at hk
+            a, b = a_all[:system.zc_n], zc1[:system.zc_n].copy()
+            sc = ((a > 0) & (b < 0)) | ((a < 0) & (b > 0))
+            best, err = -1, np.inf
+            for q in np.flatnonzero(sc):
+                e = abs(a[q] / (a[q] - b[q]) * ht - hk)
+                if e < err:
+                    best, err = int(q), e
+            if best < 0 or err > LOC_TOL * ht:
+                break
+            found = True
+            # the trial end as Newton left it (F, zc from the iterate before the last update):
+            # re-evaluate at the converged point for the gradient of b
+            scratch = (np.empty(N), np.empty(max(1, system.zc_n)))
+            ga, gla = _zc_gradient(system, Z[k - 1].copy(), best, scratch)
+            gb, glb = _zc_gradient(system, zk.copy(), best, scratch)
+            evaluate(zk.copy(), F, np.int64(0), FAM, UN, NET, MON, zc1)
+            bq = zc1[best]
+            aq = a[best]
+            # the located step itself, as Newton left it (UPDATE then clips what reached a limit)
+            zl = Z[k].copy()
+            okl, _ = newton(zl, zn, fn, 0.5 * hk, F, R, zc1, FAM, UN, NET, MON, system.LU, system.EL, opts.tol,
+                            opts.max_iter, np.False_, np.zeros(1), nstat)
+            loc[k] = len(rows)
+            rows.append((hk / ht, ht, aq, bq, ga, gla, zk.copy(), gb, glb, zl if okl else Z[k].copy()))
+        if not found:
+            unexplained += 1
+            hdep[k] = 3
+            continue
+        hfac[k] = fac
+    nl, nm = len(rows), len(system.m_lam)
+    L = dict(L_th=np.array([r[0] for r in rows] + [0.0])[:max(nl, 1)], L_ht=np.array([r[1] for r in rows] + [0.0])[:max(nl, 1)],
+             L_a=np.array([r[2] for r in rows] + [0.0])[:max(nl, 1)], L_b=np.array([r[3] for r in rows] + [0.0])[:max(nl, 1)],
+             L_ga=np.array([r[4] for r in rows]).reshape(nl, N) if nl else np.zeros((1, N)),
+             L_gla=np.array([r[5] for r in rows]).reshape(nl, nm) if nl else np.zeros((1, nm)),
+             L_zt=np.array([r[6] for r in rows]).reshape(nl, N) if nl else np.zeros((1, N)),
+             L_gb=np.array([r[7] for r in rows]).reshape(nl, N) if nl else np.zeros((1, N)),
+             L_glb=np.array([r[8] for r in rows]).reshape(nl, nm) if nl else np.zeros((1, nm)),
+             L_zn=np.array([r[9] for r in rows]).reshape(nl, N) if nl else np.zeros((1, N)))
+    return hdep, hfac, loc, L, nl, unexplained
+
+
+def gains_gradient(system, traj, dJw: np.ndarray, dJv: np.ndarray, k_stop: int = 0, dJt: np.ndarray | None = None,
+                   opts=None) -> tuple[np.ndarray, dict]:
+    """dJ/dλ for J with ∂J/∂OMEGA = dJw (points × units), ∂J/∂|V| = dJv (points × buses)
+    and ∂J/∂t = dJt (points, 1/s; None: 0) along ``traj`` (engine.simulation.integrate
+    with states=True and the integrator options ``opts``: every state, the topology
+    segment of each point and the segments' arrays). The system's topology and modes are
     reset afterwards. Returns (gradient, statistics)."""
+    from pfscreen.engine.integrator import Options
     if traj.x is None or traj.segment is None:
         raise ValueError("the trajectory must be recorded with states=True")
+    opts = opts or Options()
     nb, nx = system.nb, system.nx
     n = len(traj.t)
     Z = np.empty((n, system.N))
@@ -337,14 +595,19 @@ def gains_gradient(system, traj, dJw: np.ndarray, dJv: np.ndarray, k_stop: int =
     Z[:, nx + 1::2] = traj.V.imag
     grad = np.zeros(len(system.m_lam))
     stats = np.zeros(3, np.int64)
+    hdep, hfac, loc, L, n_loc, unexplained = _grid(system, traj, Z, opts)
+    system.reset()
     _, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, _, _ = traj.topology
+    dJt = np.zeros(n) if dJt is None else np.ascontiguousarray(dJt, dtype=float)
     ok = backward(Z, np.ascontiguousarray(traj.t), np.ascontiguousarray(traj.segment, dtype=np.int64), int(k_stop),
                   T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, system.FAM, _unit_buffers(system),
                   _unit_buffers(system), _unit_buffers(system), system.NET, system.MON, system.LU, system.EL,
                   _mode_index(system), np.ascontiguousarray(dJw, dtype=float),
-                  np.ascontiguousarray(dJv, dtype=float), grad, stats)
+                  np.ascontiguousarray(dJv, dtype=float), dJt, hdep, hfac, loc, L["L_th"], L["L_ht"], L["L_a"],
+                  L["L_b"], L["L_ga"], L["L_gla"], L["L_zt"], L["L_gb"], L["L_glb"], L["L_zn"], grad, stats)
     system.reset()
     if not ok:
         raise FloatingPointError("a Newton matrix of the adjoint sweep is singular")
     return grad, {"adjoint_steps": int(stats[0]), "adjoint_evaluations": int(stats[1]),
-                  "adjoint_factorizations": int(stats[2]), "trajectory_bytes": int(Z.nbytes)}
+                  "adjoint_factorizations": int(stats[2]), "trajectory_bytes": int(Z.nbytes),
+                  "located_steps": n_loc, "unexplained_steps": unexplained}

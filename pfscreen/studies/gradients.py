@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pfscreen.engine.adjoint import gains_gradient
-from pfscreen.studies.metrics import metric_gradient, normalize_summary, run_status
+from pfscreen.studies.metrics import metric_gradient, metric_time_gradient, normalize_summary, run_status
 
 
 @dataclass
@@ -65,11 +65,12 @@ def penalty_gradient(sim, fault=None, *, events=None, gains=None, t_end=None, fu
     dw_on, dv = metric_gradient(res.t, res.omega[:, on], res.v, np.abs(sysm.pf.V), res.t_clear, sim.metric_options)
     dw = np.zeros_like(res.omega)
     dw[:, on] = dw_on
+    dt = metric_time_gradient(res.t, res.omega[:, on], res.v, np.abs(sysm.pf.V), res.t_clear, sim.metric_options)
     k_stop = 0
     if not full:
         jumps = np.flatnonzero(np.diff(tr.segment) != 0)
         k_stop = int(jumps[0]) if len(jumps) else 0
-    dM, st = gains_gradient(sysm, tr, dw, dv, k_stop)
+    dM, st = gains_gradient(sysm, tr, dw, dv, k_stop, dJt=dt, opts=sim.options)
     M = res.metric.metric
     capped = not M < m_bar
     dP = zero if capped else dM.copy()

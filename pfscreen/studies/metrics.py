@@ -73,6 +73,46 @@ def metric_gradient(t, omega, v, v0, t_clear: float, opts: MetricOptions) -> tup
     return dw, dv
 
 
+def metric_time_gradient(t, omega, v, v0, t_clear: float, opts: MetricOptions) -> np.ndarray:
+    """∂M/∂t_j (1/s, one per sample) of :func:`compute_metric`'s M with the sampled values
+    held: through the trapezoid weights and the weighting 1 - exp(-(t - tf)/τ) at the nodes
+    on samples, and through the interpolation weight of a node between two samples (the
+    window's ends). The adjoint needs it where the sample instants move with λ (after a
+    located crossing)."""
+    t = np.asarray(t, dtype=float)
+    tt, i0, i1, s = window_nodes(t, t_clear, opts.T)
+    out = np.zeros(len(t))
+    if len(tt) < 2:
+        return out
+    w = omega[i0] + s[:, None] * (omega[i1] - omega[i0])
+    vv = v[i0] + s[:, None] * (v[i1] - v[i0])
+    e = np.exp(-(tt - t_clear) / opts.tau)
+    a = 1.0 - e
+    dev = w - w.mean(axis=1, keepdims=True)
+    Fn = opts.alpha * np.sum(dev ** 2, axis=1) + np.sum(((vv - v0) / v0) ** 2, axis=1)
+    g = a * Fn
+    d = np.diff(tt)
+    q = np.zeros(len(tt))
+    q[:-1] += 0.5 * d
+    q[1:] += 0.5 * d
+    # node instants: ∂/∂tt_n Σ ½ d_j (g_j + g_{j+1}) = ½ (g_{n-1} + g_n) - ½ (g_n + g_{n+1}), plus the weighting
+    dtt = q * (e / opts.tau) * Fn
+    dtt[1:] += 0.5 * (g[:-1] + g[1:])
+    dtt[:-1] -= 0.5 * (g[:-1] + g[1:])
+    on_sample = (i0 == i1) & (s == 0.0)
+    np.add.at(out, i0[on_sample], dtt[on_sample] / opts.T)
+    # interpolated nodes (fixed instants): s = (τ - t_i0)/(t_i1 - t_i0) moves with both samples
+    for n in np.flatnonzero(~on_sample):
+        j0, j1 = i0[n], i1[n]
+        D = t[j1] - t[j0]
+        dFds = (np.sum(2.0 * opts.alpha * dev[n] * (omega[j1] - omega[j0]))
+                + np.sum(2.0 * (vv[n] - v0) / v0 ** 2 * (v[j1] - v[j0])))
+        dMds = q[n] * a[n] * dFds / opts.T
+        out[j0] += dMds * (s[n] - 1.0) / D
+        out[j1] += dMds * (-s[n] / D)
+    return out
+
+
 def compute_metric(t, omega, v, v0, t_clear: float, opts: MetricOptions,
                    stable: bool = True) -> MetricValue:
     """M, its parts and P from sampled speeds ``omega`` (time × gen) and bus voltage
