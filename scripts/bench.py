@@ -116,6 +116,58 @@ FAULTS = "ieee11-faults"
 # ---------------------------------------------------------------------------------
 # one simulation
 
+GRADIENT_LAM11 = (0.1, -0.2, 0.3, 0.05, -0.1, 0.2, 0.15)
+
+
+def bench_gradient(repeats: int) -> dict:
+    """Gradient cost ratio: the wall time of one exact gradient of a contingency's penalty
+    (studies.gradients.penalty_gradient: the forward run recording every state, the step
+    grid's reconstruction, the adjoint sweep) over the wall time of one simulation of it
+    (Simulator.run, keep=False, as the optimizer's penalty runs), medians over repeats,
+    default integrator options. ieee11: bus 7, 0.15 s (4 located limit crossings) and bus
+    4, 0.10 s (none), 7 gains; wecc240 (shared folder): the default feedback on every unit
+    (463 gains), a bus-1002 fault through 0.02 pu for 0.05 s. Target: ratio <= 3."""
+    import numpy as np
+
+    from pfscreen import Fault, Simulator, load_case
+    from pfscreen.studies.gradients import penalty_gradient
+    runs = [("ieee11_b7", load_case(CASE), Fault(7, 0.15), np.array(GRADIENT_LAM11)),
+            ("ieee11_b4", load_case(CASE), Fault(4, 0.10), np.array(GRADIENT_LAM11))]
+    d = shared_dir()
+    if d is not None:
+        from pfscreen.case.feedback import default_feedback
+        from pfscreen.io.psse import read_psse
+        w = os.path.join(d, "cases", "psse", "wecc240")
+        wc = default_feedback(read_psse(os.path.join(w, "240busWECC_2018_PSS_fixedshunt.raw"),
+                                        os.path.join(w, "240busWECC_2018_PSS_mod.dyr"), unsupported="drop")[0])
+        lam = np.random.default_rng(0).normal(0, 0.05, len(wc.gain_names()))
+        runs.append(("wecc240", wc, Fault(1002, 0.05, x=0.02), lam))
+    out = {}
+    for name, case, fault, lam in runs:
+        sim = Simulator(case)
+        sim.run(fault, gains=lam, keep=False)
+        penalty_gradient(sim, fault, gains=lam)              # warm-up (kernels loaded)
+        ts, tg, tf = [], [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            sim.run(fault, gains=lam, keep=False)
+            ts.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            g = penalty_gradient(sim, fault, gains=lam)
+            tg.append(time.perf_counter() - t0)
+            tf.append(g.forward_s)
+        if g.status != "ok":
+            raise RuntimeError(f"gradient benchmark run {name} is not ok: {g.status}")
+        sm, gm = statistics.median(ts), statistics.median(tg)
+        out[f"gradient_{name}_ratio"] = gm / sm
+        out[f"gradient_{name}_sim_ms"] = sm * 1e3
+        out[f"gradient_{name}_grad_ms"] = gm * 1e3
+        out[f"gradient_{name}_forward_ms"] = statistics.median(tf) * 1e3
+        out[f"gradient_{name}_gains"] = len(lam)
+        out[f"gradient_{name}_located"] = g.stats["located_steps"]
+    return out
+
+
 def bench_simulate(repeats: int) -> dict:
     from pfscreen import Fault, Simulator, load_case
     sim = Simulator(load_case(CASE))
@@ -708,7 +760,8 @@ def main() -> int:
     ap.add_argument("--n1-jobs", type=int, default=2, help="workers for the N-1 screens (2)")
     ap.add_argument("--n1-only", action="store_true", help="only the N-1 sections")
     ap.add_argument("--only", default=None, metavar="SECTIONS",
-                    help="comma-separated sections to run: simulate, pool, cct, optimize, sweep, dask (default all)")
+                    help="comma-separated sections to run: simulate, pool, cct, optimize, sweep, dask, gradient "
+                         "(default all)")
     ap.add_argument("--dask-copies", type=int, default=40,
                     help="durations of each ieee11 fault in the Dask small-task list (40: 240 tasks)")
     ap.add_argument("--large-tasks", type=int, default=16,
@@ -740,13 +793,14 @@ def main() -> int:
         ("optimize", lambda: bench_optimize(cct_rep), ("optimize_s", "optimize_simulations")),
         ("sweep", lambda: bench_sweep(1 if a.quick else 3), ("sweep_s", "sweep_simulations_per_s")),
         ("simulate", lambda: bench_simulate(rep), ("simulate_ms", "steps", "us_per_step")),
+        ("gradient", lambda: bench_gradient(5 if a.quick else 11), ("gradient_ieee11_b7_ratio",)),
         ("dask", lambda: bench_dask(prep, a.dask_copies, a.large_tasks, 1 if a.quick else 3,
                                     0.5 if a.quick else 1.0),
          ("dask_small_dask_overhead_ms_per_task", "dask_large_total_ratio")),
     ]
     if a.only:
         wanted = {w.strip() for w in a.only.split(",")}
-        known = {"simulate", "pool", "cct", "optimize", "sweep", "dask"}
+        known = {"simulate", "pool", "cct", "optimize", "sweep", "dask", "gradient"}
         if not wanted <= known:
             ap.error(f"unknown sections {', '.join(sorted(wanted - known))}")
         sections = [sec for sec in sections if sec[0].split(" ")[0] in wanted]
@@ -773,7 +827,7 @@ def main() -> int:
             print(f"bench: {name} failed: {errors[name]}", file=sys.stderr)
             traceback.print_exc(file=sys.stderr)
             parts[name] = dict.fromkeys(keys)
-    order = ["simulate", "pool + cpu probe", "cct", "optimize", "sweep", "dask", "large grids"]
+    order = ["simulate", "gradient", "pool + cpu probe", "cct", "optimize", "sweep", "dask", "large grids"]
     for name in order + [f"n1 {x}" for x in n1]:
         out.update(parts.get(name, {}))
     ps, cs = out.get("pool_speedup"), out.get("cpu_probe_speedup")

@@ -10,7 +10,7 @@ import pytest
 
 from pfscreen import load_case
 from pfscreen.case.feedback import GainSelection, default_feedback, monitored_bus
-from pfscreen.engine.adjoint import newton_solve_t
+from pfscreen.engine.adjoint import matvec_t, newton_solve_t
 from pfscreen.engine.events import Event
 from pfscreen.engine.integrator import Options
 from pfscreen.engine.kernels import build_and_factor, evaluate, newton_solve
@@ -66,16 +66,29 @@ def test_transposed_newton_solve(sim11):
     mu = rhs.copy()
     newton_solve_t(mu, s.UN, s.LU, s.EL, s.nx)
     np.testing.assert_allclose(mu, Ainv.T @ rhs, rtol=1e-10, atol=1e-12)
+    # the exact product with Aᵀ the refinement uses: A⁻ᵀ (Aᵀ v) = v (1e-10: round-off of
+    # the solve; about 1e-14 achieved)
+    y = np.empty(s.N)
+    matvec_t(rhs, 0.005, z, s.UN, s.NET, y)
+    newton_solve_t(y, s.UN, s.LU, s.EL, s.nx)
+    np.testing.assert_allclose(y, rhs, rtol=1e-10, atol=1e-10)
     s.set_gains(np.zeros(len(LAM11)))
     s.reset()
 
 
-@pytest.mark.parametrize("bus,duration", [(4, 0.10), (7, 0.15), (9, 0.24)])
-def test_adjoint_matches_central_differences_ieee11(sim11, bus, duration):
+# (bus, duration, located limit crossings). Bus 4 is smooth; bus 7 crosses four limits
+# (G2's governor twice, its exciter's VR onto VRMAX and off it), bus 9 two (G3's exciter):
+# the adjoint differentiates the step grid there (engine/adjoint.py), and the crossings
+# do not change under the ±1e-5 perturbations, so central differences see the same
+# discrete decisions. Tolerance 1e-5 relative (max-norm); achieved 7e-9 (bus 4), 1.5e-8
+# (bus 7), 7e-9 (bus 9). Without the grid terms bus 7 was 7.5e-3 off.
+@pytest.mark.parametrize("bus,duration,crossings", [(4, 0.10, 0), (7, 0.15, 4), (9, 0.24, 2)])
+def test_adjoint_matches_central_differences_ieee11(sim11, bus, duration, crossings):
     f = Fault(bus=bus, duration=duration)
     g = penalty_gradient(sim11, f, gains=LAM11)
     assert g.status == "ok" and not g.capped
     assert g.stats["adjoint_steps"] > 0
+    assert g.stats["located_steps"] == crossings and g.stats["unexplained_steps"] == 0
     fd = central(sim11, LAM11, fault=f)
     assert rel_err(g.d_metric, fd) <= 1e-5, (g.d_metric, fd)
     np.testing.assert_array_equal(g.d_penalty, g.d_metric)
@@ -173,7 +186,8 @@ def test_default_gain_selection_wecc240(wecc):
     c = default_feedback(wecc)
     with_gov = [g for g in wecc.generators if g.in_service and g.machine is not None and g.governor is not None]
     units = [g for g in c.generators if g.feedback]
-    assert len(with_gov) == 109 and len(units) == 103 and len(c.gain_names()) == 463
+    # the reader nets the renewables: all 103 in-service units are synchronous with a governor
+    assert len(with_gov) == 103 and len(units) == 103 and len(c.gain_names()) == 463
     # every monitor sits at the unit's step-up HV bus, on an in-service line there
     br = {b.name: b for b in c.branches}
     for g in units:

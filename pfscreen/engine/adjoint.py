@@ -43,7 +43,9 @@ is differentiated at its Newton solution (before that clipping).
 
 Cost per step: one residual-with-Jacobian evaluation at z_{k-1} (modes and the history
 term), one at z_k unless the modes did not change (then the previous one is reused),
-a Newton-matrix factorization and one transposed solve.
+and the transposed solve: by iterative refinement on an earlier step's factorization
+with the exact Aᵀ (``solve_t``: a few products and solves, to round-off), a fresh
+factorization only where that does not converge (events, large step changes).
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ import numpy as np
 from numba import njit
 
 from pfscreen.engine.integrator import _copy
-from pfscreen.engine.kernels import DPCOL, O_MODE, M_N, M_NM, build_and_factor, evaluate
+from pfscreen.engine.kernels import DPCOL, O_MODE, M_N, M_NM, _load_block, build_and_factor, evaluate
 from pfscreen.models.base import JAC, SIG, UPDATE
 from pfscreen.network.sparse import solve_transposed
 
@@ -194,6 +196,122 @@ def _h_term(mu, Fk, Fp, UN):
 
 
 @njit(cache=True, error_model="numpy")
+def matvec_t(mu, c, z, UN, NET, y):
+    """y = Aᵀ μ for the Newton matrix A that ``build_and_factor(c, z, UN, ...)`` would
+    build (the local Jacobians in UN from evaluate(JAC) at z): unit rows (1 - c·∂f/∂x and
+    -c·∂f/∂V for differential states, ∂f/∂z for algebraic ones, identity for a tripped
+    unit), network rows (-Y, the loads' -∂I/∂V, the units' kb·∂I/∂z; identity at a dead bus)."""
+    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg) = UN
+    (y_ptr, y_idx, y_val, dead, ld_ip, ld_iq, ld_sp, ld_sq, vlow, zc_pbus, zc_ibus) = NET
+    nb = dead.shape[0]
+    nx = z.shape[0] - 2 * nb
+    for i in range(y.shape[0]):
+        y[i] = 0.0
+    blk = np.zeros((2, 2))
+    for u in range(u_bus.shape[0]):
+        ns, x0, nbl = u_ns[u], u_xs[u], u_nbl[u]
+        alive = u_alive[u] != 0.0
+        for r in range(ns):
+            i = x0 + r
+            m = mu[i]
+            if m == 0.0:
+                continue
+            if not alive:
+                y[i] += m
+                continue
+            alg = x_alg[i]
+            w = m if alg else -c * m
+            if not alg:
+                y[i] += m
+            for cc in range(ns):
+                y[x0 + cc] += w * jloc[u, r, cc]
+            for q in range(nbl):
+                b = u_lb[u, q]
+                y[nx + 2 * b] += w * jloc[u, r, ns + 2 * q]
+                y[nx + 2 * b + 1] += w * jloc[u, r, ns + 2 * q + 1]
+        if not alive or dead[u_bus[u]] != 0.0:
+            continue
+        b0 = u_bus[u]
+        kb = u_kb[u]
+        for i in range(2):
+            m = mu[nx + 2 * b0 + i] * kb
+            if m == 0.0:
+                continue
+            g = gsig[S_ITR + i, u]
+            for cc in range(ns):
+                y[x0 + cc] += m * g[cc]
+            for q in range(nbl):
+                b = u_lb[u, q]
+                y[nx + 2 * b] += m * g[ns + 2 * q]
+                y[nx + 2 * b + 1] += m * g[ns + 2 * q + 1]
+    for b in range(nb):
+        m0, m1 = mu[nx + 2 * b], mu[nx + 2 * b + 1]
+        if dead[b] != 0.0:
+            y[nx + 2 * b] += m0
+            y[nx + 2 * b + 1] += m1
+            continue
+        if m0 == 0.0 and m1 == 0.0:
+            continue
+        for e in range(y_ptr[b], y_ptr[b + 1]):
+            j = y_idx[e]
+            yr, yi = y_val[e].real, y_val[e].imag
+            y[nx + 2 * j] += -m0 * yr - m1 * yi
+            y[nx + 2 * j + 1] += m0 * yi - m1 * yr
+        blk[:, :] = 0.0
+        _load_block(z[nx + 2 * b], z[nx + 2 * b + 1], ld_sp[b], ld_sq[b], ld_ip[b], ld_iq[b], vlow, blk)
+        y[nx + 2 * b] -= m0 * blk[0, 0] + m1 * blk[1, 0]
+        y[nx + 2 * b + 1] -= m0 * blk[0, 1] + m1 * blk[1, 1]
+
+
+REF_TOL = 1e-12     # refinement: stop when the update is below this times |μ| (max norms)
+REF_MAX = 8         # refinement iterations before a fresh factorization
+REF_SLOW = 5        # a solve that needed this many: the next one factorizes (a factorization
+                    # costs about as much as 8 refinement iterations on wecc240)
+
+
+@njit(cache=True, error_model="numpy")
+def solve_t(mu, c, z, UN, NET, LU, EL, lu_c, stats, fresh, r, y):
+    """Solve A(z, c)ᵀ μ = rhs in place (mu holds rhs). With ``fresh`` False and a
+    factorization in LU/EL made for a step size within [0.7, 1.4]·c (lu_c[0]), by
+    iterative refinement on it with the exact Aᵀ (``matvec_t``) until the update is below
+    REF_TOL·|μ| (the adjoint then is that of A itself, to round-off); otherwise, or if that
+    does not converge in REF_MAX iterations, or the previous solve converged slowly
+    (lu_c[1] set), A is factorized here. stats[2] counts factorizations, stats[3]
+    refinement iterations. False if A is singular."""
+    N = mu.shape[0]
+    nx = N - 2 * NET[3].shape[0]
+    for i in range(N):
+        r[i] = mu[i]
+    if not fresh and lu_c[1] == 0.0 and c > 0.0 and 0.7 * lu_c[0] < c < 1.4 * lu_c[0]:
+        newton_solve_t(mu, UN, LU, EL, nx)
+        for it in range(REF_MAX):
+            matvec_t(mu, c, z, UN, NET, y)
+            for i in range(N):
+                y[i] = r[i] - y[i]
+            newton_solve_t(y, UN, LU, EL, nx)
+            stats[3] += 1
+            dmax, mmax = 0.0, 0.0
+            for i in range(N):
+                mu[i] += y[i]
+                dmax = max(dmax, abs(y[i]))
+                mmax = max(mmax, abs(mu[i]))
+            if not dmax < np.inf:
+                break
+            if dmax <= REF_TOL * mmax:
+                if it + 1 >= REF_SLOW:
+                    lu_c[1] = 1.0
+                return True
+        for i in range(N):
+            mu[i] = r[i]
+    if not build_and_factor(c, z, UN, NET, LU, EL):
+        return False
+    stats[2] += 1
+    lu_c[0], lu_c[1] = c, 0.0
+    newton_solve_t(mu, UN, LU, EL, nx)
+    return True
+
+
+@njit(cache=True, error_model="numpy")
 def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, FAM, UNa, UNb, UNc,
              NET, MON, LU, EL, mode_idx, dJw, dJv, dJt, hdep, hfac, loc, L_th, L_ht, L_a, L_b, L_ga, L_gla, L_zt,
              L_gb, L_glb, L_zn, grad, stats):
@@ -207,7 +325,8 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
     (s), the switching function at both ends a, b, their gradients (∂a/∂z_{k-1}, ∂a/∂λ,
     ∂b/∂z_trial, ∂b/∂λ), the trial point z_trial and the located step's Newton solution
     z_newton (before UPDATE put states reaching a limit onto it). grad (n_gains) receives dJ/dλ.
-    stats: [steps, Jacobian evaluations, factorizations]. False if a matrix is singular."""
+    stats: [steps, Jacobian evaluations, factorizations, refinement iterations]. False if a
+    matrix is singular."""
     K = Z.shape[0] - 1
     N = Z.shape[1]
     nb = NET[3].shape[0]
@@ -229,6 +348,9 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
     F = np.empty(N)
     F_p = np.empty(N)
     F_k = np.empty(N)              # f(z_k) with the modes of step k (saved from the step after)
+    r_buf = np.empty(N)
+    y_buf = np.empty(N)
+    lu_c = np.zeros(2)             # h/2 of the factorization in LU/EL (0: none); 1: refactorize next
     zc = np.empty(max(1, FAM[6][-1] + NET[9].shape[0] + NET[10].shape[0]))
     zbuf = np.empty(N)
     modes_cur = np.empty(nmode)
@@ -327,10 +449,8 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
                 if held_k[i]:
                     mu[i] = 0.0
         # ---- A_kᵀ μ_k = rhs -------------------------------------------------------------
-        if not build_and_factor(c, Z[k], Cu, NET, LU, EL):
+        if not solve_t(mu, c, Z[k], Cu, NET, LU, EL, lu_c, stats, jump, r_buf, y_buf):
             return False
-        stats[2] += 1
-        newton_solve_t(mu, Cu, LU, EL, nx)
         # ---- dJ/dλ -= μ_kᵀ C_k ----------------------------------------------------------
         _lambda_term(mu, c, jump, Z[k], Z[k - 1], Cu[10], Pc[10], Cu[9], UNa, MON, nx, dp_k, dp_p, grad)
         for i in range(N):
@@ -364,10 +484,8 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
                 zbuf[:] = L_zt[li]
                 evaluate(zbuf, F, f_jd, FAM, Xb, NET, MON, zc)
                 stats[1] += 1
-                if not build_and_factor(0.5 * ht, L_zt[li], Xb, NET, LU, EL):
+                if not solve_t(nu, 0.5 * ht, L_zt[li], Xb, NET, LU, EL, lu_c, stats, jump, r_buf, y_buf):
                     return False
-                stats[2] += 1
-                newton_solve_t(nu, Xb, LU, EL, nx)
                 _lambda_term(nu, 0.5 * ht, False, L_zt[li], Z[k - 1], Xb[10], Pc[10], Xb[9], UNa, MON, nx,
                              dp_k, dp_p, grad)
                 htb += _h_term(nu, F, F_p, UNa)
@@ -437,6 +555,33 @@ def _zc_unit_vars(system, q):
     return np.array(idx, np.int64), mons.astype(np.int64)
 
 
+@njit(cache=True, error_model="numpy")
+def _zc_fd(z, q, idx, mons, delta, FAM, UN, NET, MON, F, zc, g, gl):
+    """Central differences of zc[q] over z[idx] (into g) and the gains λ[mons] (into gl)."""
+    f0 = np.int64(0)
+    zp = z.copy()
+    lam = MON[5]
+    for i in idx:
+        zp[i] = z[i] + delta
+        evaluate(zp, F, f0, FAM, UN, NET, MON, zc)
+        up = zc[q]
+        zp[i] = z[i] - delta
+        evaluate(zp, F, f0, FAM, UN, NET, MON, zc)
+        g[i] = (up - zc[q]) / (2.0 * delta)
+        zp[i] = z[i]
+    for m in mons:
+        v = lam[m]
+        lam[m] = v + delta
+        zp[:] = z
+        evaluate(zp, F, f0, FAM, UN, NET, MON, zc)
+        up = zc[q]
+        lam[m] = v - delta
+        zp[:] = z
+        evaluate(zp, F, f0, FAM, UN, NET, MON, zc)
+        gl[m] = (up - zc[q]) / (2.0 * delta)
+        lam[m] = v
+
+
 def _zc_gradient(system, z, q, scratch, delta=1e-6):
     """∂zc_q/∂z (N) and ∂zc_q/∂λ (gains) at z with the modes in place, by central
     differences over the variables it depends on (``_zc_unit_vars``; switching functions
@@ -445,31 +590,15 @@ def _zc_gradient(system, z, q, scratch, delta=1e-6):
     idx, mons = _zc_unit_vars(system, q)
     g = np.zeros(system.N)
     gl = np.zeros(len(system.m_lam))
-    f0 = np.int64(0)
-
-    def zc_at(zz):
-        evaluate(zz, F, f0, system.FAM, system.UN, system.NET, system.MON, zc)
-        return zc[q]
-    for i in idx:
-        zp = z.copy()
-        zp[i] += delta
-        up = zc_at(zp)
-        zp[i] -= 2 * delta
-        g[i] = (up - zc_at(zp)) / (2 * delta)
-    lam = system.MON[5]
-    for m in mons:
-        v = lam[m]
-        lam[m] = v + delta
-        up = zc_at(z.copy())
-        lam[m] = v - delta
-        gl[m] = (up - zc_at(z.copy())) / (2 * delta)
-        lam[m] = v
+    _zc_fd(np.ascontiguousarray(z, dtype=float), np.int64(q), idx, mons, float(delta), system.FAM, system.UN,
+           system.NET, system.MON, F, zc, g, gl)
     return g, gl
 
 
 GRID_TOL = 1e-9     # relative: a step of the candidate size to this is not shortened
-LOC_TOL = 1e-6      # relative: a located step reproduced to this is explained (the integrator
-                    # interpolates with zc at Newton's last-but-one iterate: ~1e-8 off here)
+LOC_TOL = 1e-4      # relative: a located step reproduced to this is explained (the integrator
+                    # interpolates with zc at Newton's last-but-one iterate: with tol 1e-8 a
+                    # crossing near the step's end, θ ≈ 0.99, came out 2e-6 off on ieee11)
 
 
 def _grid(system, traj, Z, opts):
@@ -594,7 +723,7 @@ def gains_gradient(system, traj, dJw: np.ndarray, dJv: np.ndarray, k_stop: int =
     Z[:, nx::2] = traj.V.real
     Z[:, nx + 1::2] = traj.V.imag
     grad = np.zeros(len(system.m_lam))
-    stats = np.zeros(3, np.int64)
+    stats = np.zeros(4, np.int64)
     hdep, hfac, loc, L, n_loc, unexplained = _grid(system, traj, Z, opts)
     system.reset()
     _, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, _, _ = traj.topology
@@ -609,5 +738,6 @@ def gains_gradient(system, traj, dJw: np.ndarray, dJv: np.ndarray, k_stop: int =
     if not ok:
         raise FloatingPointError("a Newton matrix of the adjoint sweep is singular")
     return grad, {"adjoint_steps": int(stats[0]), "adjoint_evaluations": int(stats[1]),
-                  "adjoint_factorizations": int(stats[2]), "trajectory_bytes": int(Z.nbytes),
+                  "adjoint_factorizations": int(stats[2]), "adjoint_refinements": int(stats[3]),
+                  "trajectory_bytes": int(Z.nbytes),
                   "located_steps": n_loc, "unexplained_steps": unexplained}
