@@ -200,17 +200,25 @@ def test_default_gain_selection_wecc240(wecc):
     assert all(kv[m.bus] >= 500 for g in hi.generators for m in g.feedback)
 
 
-def test_adjoint_matches_central_differences_wecc240(wecc):
-    """A smooth run (no limit switches) of wecc240 with all 463 default gains: a directional
-    derivative and the largest components."""
+# wecc240 with all 463 default gains at random λ (σ = 0.05): a directional derivative
+# (h = 3e-3 along a unit direction) and the two largest components (h = 1e-3). Tolerance
+# 1e-5 relative. Through 0.02 pu the fault crosses no limit (achieved 2e-8 directional,
+# 3e-7 and 3e-8 components); bolted it crosses 8 (the non-windup
+# 1002: SEXS field limits of 1032_G, 1032_C, 1034_G, 1034_C, each hit and left;
+# achieved 1.8e-7, 2.7e-7, 2.7e-8). Not covered here: a bolted 0.1-s fault at bus 4010 with
+# HYGOV gate-velocity clips (windup) crossing is 8e-4 off in the directional derivative,
+# all of it in the gains of 4039_H (docs/gradients.md).
+@pytest.mark.parametrize("x,crossings", [(0.02, 0), (None, 8)])
+def test_adjoint_matches_central_differences_wecc240(wecc, x, crossings):
     c = default_feedback(wecc)
     sim = Simulator(c, TIGHT)
     n = len(sim.gain_names)
     rng = np.random.default_rng(0)
     lam = rng.normal(0, 0.05, n)
-    f = Fault(bus=WECC_SMOOTH_BUS, duration=0.05, x=WECC_SMOOTH_X)
+    f = Fault(bus=1002, duration=0.05, x=x)
     g = penalty_gradient(sim, f, gains=lam)
-    assert g.status == "ok" and sim.run(f, gains=lam, keep=False).stats["located"] == 0
+    assert g.status == "ok" and sim.run(f, gains=lam, keep=False).stats["located"] == crossings
+    assert g.stats["located_steps"] == crossings and g.stats["unexplained_steps"] == 0
     d = rng.normal(0, 1, n) / np.sqrt(n)
     h = 3e-3
     fd = (sim.run(f, gains=lam + h * d, keep=False).metric.metric
@@ -222,6 +230,3 @@ def test_adjoint_matches_central_differences_wecc240(wecc):
         fd = (sim.run(f, gains=lam + e, keep=False).metric.metric
               - sim.run(f, gains=lam - e, keep=False).metric.metric) / 2e-3
         assert abs(fd - g.d_metric[i]) <= 1e-5 * abs(fd)
-
-
-WECC_SMOOTH_BUS, WECC_SMOOTH_X = 1002, 0.02     # a bus fault through 0.02 pu: no limit switches
