@@ -203,9 +203,9 @@ def test_default_gain_selection_wecc240(wecc):
 # wecc240 with all 463 default gains at random λ (σ = 0.05): a directional derivative
 # (h = 3e-3 along a unit direction) and the two largest components (h = 1e-3). Tolerance
 # 1e-5 relative. Through 0.02 pu the fault crosses no limit (achieved 2e-8 directional,
-# 3e-7 and 3e-8 components); bolted it crosses 8 (the non-windup
-# 1002: SEXS field limits of 1032_G, 1032_C, 1034_G, 1034_C, each hit and left;
-# achieved 1.8e-7, 2.7e-7, 2.7e-8). Not covered here: a bolted 0.1-s fault at bus 4010 with
+# 3e-7 and 3e-8 components); bolted it crosses 8 (the non-windup SEXS field limits of
+# 1032_G, 1032_C, 1034_G, 1034_C, each hit and left; achieved 1.8e-7, 2.7e-7, 2.7e-8).
+# Not covered here: a bolted 0.1-s fault at bus 4010 with
 # HYGOV gate-velocity clips (windup) crossing is 8e-4 off in the directional derivative,
 # all of it in the gains of 4039_H (docs/gradients.md).
 @pytest.mark.parametrize("x,crossings", [(0.02, 0), (None, 8)])
