@@ -172,6 +172,8 @@ def _run_task(task: tuple) -> dict:
             return _task_cct(*task[1:])
         if kind == "grad":
             return _task_grad(*task[1:])
+        if kind == "grad_events":
+            return _task_grad_events(*task[1:])
         if kind == "events":
             return _task_events(*task[1:])
         if kind == "cct_events":
@@ -211,6 +213,19 @@ def _task_grad(scale, bus, duration, x, gains):
     from pfscreen.studies.simulate import Fault
     sim = _simulator(scale)
     g = penalty_gradient(sim, Fault(bus, duration, x=x), gains=np.asarray(gains, dtype=float))
+    return dict(g.summary, gradient=g.d_penalty.tolist(), gradient_metric=g.d_metric.tolist(),
+                adjoint=g.stats)
+
+
+def grad_event_task(scale: float, events, gains) -> tuple:
+    """``grad_task`` for a timed event list (engine Events; the spread stability rule)."""
+    return ("grad_events", float(scale), tuple(events), tuple(map(float, gains)))
+
+
+def _task_grad_events(scale, events, gains):
+    from pfscreen.studies.gradients import penalty_gradient
+    sim = _simulator(scale)
+    g = penalty_gradient(sim, events=list(events), gains=np.asarray(gains, dtype=float))
     return dict(g.summary, gradient=g.d_penalty.tolist(), gradient_metric=g.d_metric.tolist(),
                 adjoint=g.stats)
 
