@@ -147,6 +147,51 @@ def _held(jl, F, UN, mask):
 
 
 @njit(cache=True, error_model="numpy")
+def _pinned(z, F, UN, FAM, UNs, NET, MON, mode_idx, prior, zbuf, Fs, zc, keep, cand, mask):
+    """Adds to mask the differential states UPDATE pins to a limit at z although their
+    Jacobian row is not zero: a non-windup lag held at a limit tracks it, f = (lim - x)/T,
+    and UPDATE puts x = lim (so F = 0 there exactly). A candidate (live, differential,
+    F = 0, not in mask) is pinned if UPDATE puts it back exactly after a nudge of
+    ±1e-7·max(1, |x|) (both ways), from the modes before that UPDATE (``prior``). UNs:
+    scratch unit buffers; the modes in place are restored."""
+    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, _s, _s0, _g, _j, x_alg) = UN
+    n = 0
+    for u in range(u_bus.shape[0]):
+        x0 = u_xs[u]
+        for r in range(u_ns[u]):
+            i = x0 + r
+            c_ = u_alive[u] != 0.0 and not x_alg[i] and F[i] == 0.0 and not mask[i]
+            cand[i] = c_
+            if c_:
+                n += 1
+    if n == 0:
+        return 0
+    fb = FAM[2]
+    for q in range(mode_idx.shape[0]):
+        keep[q] = fb[mode_idx[q]]
+    f_upd = np.int64(UPDATE)
+    nx = cand.shape[0]
+    for sign in (1.0, -1.0):
+        for i in range(z.shape[0]):
+            zbuf[i] = z[i]
+        for i in range(nx):
+            if cand[i]:
+                zbuf[i] = z[i] + sign * 1e-7 * max(1.0, abs(z[i]))
+        for q in range(mode_idx.shape[0]):
+            fb[mode_idx[q]] = prior[q]
+        evaluate(zbuf, Fs, f_upd, FAM, UNs, NET, MON, zc)
+        for i in range(nx):
+            if cand[i] and zbuf[i] != z[i]:
+                cand[i] = False
+        for q in range(mode_idx.shape[0]):
+            fb[mode_idx[q]] = keep[q]
+    for i in range(nx):
+        if cand[i]:
+            mask[i] = True
+    return 2
+
+
+@njit(cache=True, error_model="numpy")
 def _lambda_term(mu, c, jump, zk, zp, jc, jp, gc, UN, MON, nx, dp_k, dp_p, grad):
     """grad -= μᵀ ∂R/∂λ for the step from zp to zk (c = h/2; jump: c = 0, zp unused) with
     jc, gc the local Jacobian and signal gradients at zk, jp the local Jacobian at zp
@@ -312,9 +357,53 @@ def solve_t(mu, c, z, UN, NET, LU, EL, lu_c, stats, fresh, r, y):
 
 
 @njit(cache=True, error_model="numpy")
+def replay_modes(Z, seg, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, FAM, UN, NET, MON,
+                 mode_idx, M, Mj, Prior):
+    """The discrete modes the forward run had, by its own sequence of UPDATE evaluations
+    on the recorded points (mode decisions have hysteresis: a limiter held keeps being
+    held while its input points outward, so they depend on the mode before, and an
+    evaluation in the backward order would decide them from the future). M[k]: after the
+    last UPDATE at z_k (the modes of step k+1); Mj[k] at a post-event point: decided at
+    z_{k-1} in the new topology (the modes of the algebraic jump); Prior[k]: the modes
+    before the last UPDATE at z_k. Starts from the modes in place (System.reset())."""
+    K = Z.shape[0] - 1
+    N = Z.shape[1]
+    fb = FAM[2]
+    nmode = mode_idx.shape[0]
+    zbuf = np.empty(N)
+    F = np.empty(N)
+    zc = np.empty(max(1, FAM[6][-1] + NET[9].shape[0] + NET[10].shape[0]))
+    f_upd = np.int64(UPDATE)
+    _load_topology(seg[0], T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, UN, NET, MON)
+    for k in range(K + 1):
+        if k > 0 and seg[k] != seg[k - 1]:
+            _load_topology(seg[k], T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, UN, NET, MON)
+            zbuf[:] = Z[k - 1]
+            evaluate(zbuf, F, f_upd, FAM, UN, NET, MON, zc)        # the jump's first UPDATE
+            for q in range(nmode):
+                Mj[k, q] = fb[mode_idx[q]]
+        # the point's UPDATEs: once after a step; twice at t = 0 and after an event (the
+        # end of the jump, then the start of the next advance)
+        reps = 2 if (k == 0 or seg[k] != seg[k - 1]) else 1
+        for _ in range(reps):
+            for q in range(nmode):
+                Prior[k, q] = fb[mode_idx[q]]
+            zbuf[:] = Z[k]
+            evaluate(zbuf, F, f_upd, FAM, UN, NET, MON, zc)
+        for q in range(nmode):
+            M[k, q] = fb[mode_idx[q]]
+
+
+@njit(cache=True, error_model="numpy")
+def _set_modes(fb, mode_idx, row):
+    for q in range(mode_idx.shape[0]):
+        fb[mode_idx[q]] = row[q]
+
+
+@njit(cache=True, error_model="numpy")
 def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, FAM, UNa, UNb, UNc,
              NET, MON, LU, EL, mode_idx, dJw, dJv, dJt, hdep, hfac, loc, L_th, L_ht, L_a, L_b, L_ga, L_gla, L_zt,
-             L_gb, L_glb, L_zn, grad, stats):
+             L_gb, L_glb, L_zn, M, Mj, Prior, grad, stats):
     """The adjoint sweep from the last point down to point k_stop + 1 (contributions of the
     steps before k_stop are left out: the caller puts k_stop where the feedback is still
     exactly zero). Z: (K+1, N) points, tt their instants (s), seg their topology index;
@@ -324,7 +413,8 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
     the located crossing that shortened it (-1: none) in the L_* arrays: θ, the trial step
     (s), the switching function at both ends a, b, their gradients (∂a/∂z_{k-1}, ∂a/∂λ,
     ∂b/∂z_trial, ∂b/∂λ), the trial point z_trial and the located step's Newton solution
-    z_newton (before UPDATE put states reaching a limit onto it). grad (n_gains) receives dJ/dλ.
+    z_newton (before UPDATE put states reaching a limit onto it). M, Mj, Prior: the
+    forward's modes (``replay_modes``). grad (n_gains) receives dJ/dλ.
     stats: [steps, Jacobian evaluations, factorizations, refinement iterations]. False if a
     matrix is singular."""
     K = Z.shape[0] - 1
@@ -360,11 +450,13 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
     Pn, Pc, Xb = UNa, UNb, UNc
     held_k = np.zeros(nx, np.bool_)      # states the UPDATE at z_k put onto a limit (D_k = 0 there)
     held_j = np.zeros(nx, np.bool_)      # the same at the start of the jump after z_k
+    cand = np.zeros(nx, np.bool_)
+    keep_modes = np.empty(nmode)
     next_kind = 0
     cur_seg = -1
     # the adjoints of the step grid, carried from step k+1: of t_{k+1} and of its candidate size
     t_carry, hc_carry, hdep_carry = 0.0, 0.0, 0
-    f_ujd, f_jd = np.int64(UPDATE | JAC | DPCOL), np.int64(JAC | DPCOL)   # typed flags: one evaluate entry
+    f_jd = np.int64(JAC | DPCOL)         # typed flags: one evaluate entry
     for k in range(K, k_stop, -1):
         s = seg[k]
         if s != cur_seg:
@@ -399,8 +491,11 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
                             mu[nx + 2 * b] += m * jl[u, r, ns + 2 * q]
                             mu[nx + 2 * b + 1] += m * jl[u, r, ns + 2 * q + 1]
         # ---- the modes of step k (decided at z_{k-1}) and the Jacobian there -----------
+        # the step's modes as the forward run had them (decided at z_{k-1}; for a jump in the
+        # new topology), then f and the Jacobian at z_{k-1} with them
+        _set_modes(fb, mode_idx, Mj[k] if jump else M[k - 1])
         zbuf[:] = Z[k - 1]
-        evaluate(zbuf, F_p, f_ujd, FAM, Pc, NET, MON, zc)
+        evaluate(zbuf, F_p, f_jd, FAM, Pc, NET, MON, zc)
         stats[1] += 1
         for q in range(nmode):
             modes_cur[q] = fb[mode_idx[q]]
@@ -496,15 +591,20 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
         stats[0] += 1
         # ---- the limits put onto at z_{k-1} (D_{k-1}), and at the start of the jump -------
         _held(Pc[10], F_p, UNa, held_k)
+        stats[1] += _pinned(Z[k - 1], F_p, UNa, FAM, Xb, NET, MON, mode_idx, M[k - 1] if jump else Prior[k - 1],
+                            zbuf, F, zc, keep_modes, cand, held_k)
         if jump:
             held_j[:] = held_k
             _load_topology(seg[k - 1], T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, UNa, NET,
                            MON)
             cur_seg = seg[k - 1]
+            _set_modes(fb, mode_idx, M[k - 1])
             zbuf[:] = Z[k - 1]
-            evaluate(zbuf, F_p, f_ujd, FAM, Xb, NET, MON, zc)
+            evaluate(zbuf, F_p, f_jd, FAM, Xb, NET, MON, zc)
             stats[1] += 1
             _held(Xb[10], F_p, UNa, held_k)
+            stats[1] += _pinned(Z[k - 1], F_p, UNa, FAM, Xb, NET, MON, mode_idx, Prior[k - 1], zbuf, F, zc,
+                                keep_modes, cand, held_k)
         # ---- next (earlier) step ---------------------------------------------------------
         mu, mu_next = mu_next, mu
         muc, muc_next = muc_next, muc
@@ -601,7 +701,7 @@ LOC_TOL = 1e-4      # relative: a located step reproduced to this is explained (
                     # crossing near the step's end, θ ≈ 0.99, came out 2e-6 off on ieee11)
 
 
-def _grid(system, traj, Z, opts):
+def _grid(system, traj, Z, opts, M, midx):
     """How each accepted step's size came about (the integrator's rules, ``advance``):
     the nominal step, twice the previous one after a shortened step, the rest of the
     segment (a step ending on an event or t_end), halvings after a failed Newton, a
@@ -649,7 +749,8 @@ def _grid(system, traj, Z, opts):
             _load_topology(int(sg[k]), T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, UN, NET, MON)
             cur = int(sg[k])
         zn = Z[k - 1].copy()
-        evaluate(zn, F, np.int64(UPDATE), FAM, UN, NET, MON, zc0)
+        _set_modes(FAM[2], midx, M[k - 1])          # the step's modes, as the forward run had them
+        evaluate(zn, F, np.int64(0), FAM, UN, NET, MON, zc0)
         fn = F[:nx].copy()
         a_all = zc0.copy()
         ht, fac, found = hc, 1.0, False
@@ -724,16 +825,23 @@ def gains_gradient(system, traj, dJw: np.ndarray, dJv: np.ndarray, k_stop: int =
     Z[:, nx + 1::2] = traj.V.imag
     grad = np.zeros(len(system.m_lam))
     stats = np.zeros(4, np.int64)
-    hdep, hfac, loc, L, n_loc, unexplained = _grid(system, traj, Z, opts)
-    system.reset()
     _, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, _, _ = traj.topology
+    midx = _mode_index(system)
+    nmode = len(midx)
+    seg = np.ascontiguousarray(traj.segment, dtype=np.int64)
+    M, Mj, Prior = np.zeros((n, nmode)), np.zeros((n, nmode)), np.zeros((n, nmode))
+    system.reset()
+    replay_modes(Z, seg, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, system.FAM, system.UN,
+                 system.NET, system.MON, midx, M, Mj, Prior)
+    hdep, hfac, loc, L, n_loc, unexplained = _grid(system, traj, Z, opts, M, midx)
+    system.reset()
     dJt = np.zeros(n) if dJt is None else np.ascontiguousarray(dJt, dtype=float)
     ok = backward(Z, np.ascontiguousarray(traj.t), np.ascontiguousarray(traj.segment, dtype=np.int64), int(k_stop),
                   T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, system.FAM, _unit_buffers(system),
                   _unit_buffers(system), _unit_buffers(system), system.NET, system.MON, system.LU, system.EL,
-                  _mode_index(system), np.ascontiguousarray(dJw, dtype=float),
+                  midx, np.ascontiguousarray(dJw, dtype=float),
                   np.ascontiguousarray(dJv, dtype=float), dJt, hdep, hfac, loc, L["L_th"], L["L_ht"], L["L_a"],
-                  L["L_b"], L["L_ga"], L["L_gla"], L["L_zt"], L["L_gb"], L["L_glb"], L["L_zn"], grad, stats)
+                  L["L_b"], L["L_ga"], L["L_gla"], L["L_zt"], L["L_gb"], L["L_glb"], L["L_zn"], M, Mj, Prior, grad, stats)
     system.reset()
     if not ok:
         raise FloatingPointError("a Newton matrix of the adjoint sweep is singular")
