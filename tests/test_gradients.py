@@ -202,20 +202,21 @@ def test_default_gain_selection_wecc240(wecc):
 
 # wecc240 with all 463 default gains at random λ (σ = 0.05): a directional derivative
 # (h = 3e-3 along a unit direction) and the two largest components (h = 1e-3). Tolerance
-# 1e-5 relative. Through 0.02 pu the fault crosses no limit (achieved 2e-8 directional,
+# 1e-5 relative. Bus 1002 through 0.02 pu crosses no limit (achieved 2e-8 directional,
 # 3e-7 and 3e-8 components); bolted it crosses 8 (the non-windup SEXS field limits of
-# 1032_G, 1032_C, 1034_G, 1034_C, each hit and left; achieved 1.8e-7, 2.7e-7, 2.7e-8).
-# Not covered here: a bolted 0.1-s fault at bus 4010 with
-# HYGOV gate-velocity clips (windup) crossing is 8e-4 off in the directional derivative,
-# all of it in the gains of 4039_H (docs/gradients.md).
-@pytest.mark.parametrize("x,crossings", [(0.02, 0), (None, 8)])
-def test_adjoint_matches_central_differences_wecc240(wecc, x, crossings):
+# 1032_G, 1032_C, 1034_G, 1034_C, each hit and left: 1.7e-7, 2.7e-7, 2.7e-8); bus 4010
+# bolted for 0.1 s crosses 9 (SEXS field limits of 4039_G/H and 4035_G/C/H, HYGOV[4039_H]'s
+# gate-velocity clip out and back: 1.4e-7, 3.4e-7, 1.2e-7; 8e-4 before the modes were
+# replayed in the forward order, engine/adjoint.replay_modes).
+@pytest.mark.parametrize("bus,duration,x,crossings", [(1002, 0.05, 0.02, 0), (1002, 0.05, None, 8),
+                                                      (4010, 0.10, None, 9)])
+def test_adjoint_matches_central_differences_wecc240(wecc, bus, duration, x, crossings):
     c = default_feedback(wecc)
     sim = Simulator(c, TIGHT)
     n = len(sim.gain_names)
     rng = np.random.default_rng(0)
     lam = rng.normal(0, 0.05, n)
-    f = Fault(bus=1002, duration=0.05, x=x)
+    f = Fault(bus=bus, duration=duration, x=x)
     g = penalty_gradient(sim, f, gains=lam)
     assert g.status == "ok" and sim.run(f, gains=lam, keep=False).stats["located"] == crossings
     assert g.stats["located_steps"] == crossings and g.stats["unexplained_steps"] == 0
