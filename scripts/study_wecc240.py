@@ -17,9 +17,9 @@ optimized gains (docs/gradients.md).
 4. The load grown by --step with λ = 0 until a margin is violated: the last scale where
    every margin holds is the λ = 0 loadability, the first violated one the stressed load.
 5. optimize there (exact gradients, L-BFGS beyond 200 gains, continuation, cutting
-   planes) and screen the list again with the optimized gains; then, with those gains
-   fixed, the load grown further until a margin is violated again (re-optimizing there
-   is what sweep-load does; here the gains of one optimization are carried).
+   planes); then the load grown further with the gains in force, re-optimized from them
+   at each violated scale (what sweep-load does) until a re-optimization cannot reach
+   P_sys = 0 or the case has no operating point: the adaptive loadability.
 
 Prints and (-o) writes the figures: contingencies, P_sys with λ = 0 and optimized, the
 loadabilities, simulations and wall times.
@@ -161,11 +161,30 @@ def main() -> int:
         f"({res.stop_reason}), {res.simulations} simulations ({res.adjoint_runs} with the adjoint), "
         f"{out['optimize_s']:.1f} s")
     lam = np.array(list(res.gains.values()))
-    if res.converged:
-        t0 = time.perf_counter()
-        held1, viol1, _ = grow(lam, stressed + a.step)
-        out.update(loadability_optimized_fixed_gains=held1 if held1 is not None else stressed,
-                   grow_optimized_s=time.perf_counter() - t0)
+    # adaptive: grow on with the gains in force, re-optimizing from them at each violation
+    # (what sweep-load does), until a re-optimization fails or the case has no operating point
+    t0 = time.perf_counter()
+    reopt = []
+    held1, scale = (stressed if res.converged else None), stressed
+    while res.converged:
+        last, viol, rv = grow(lam, scale + a.step)
+        held1 = last if last is not None else held1
+        if viol is None:
+            break
+        cv = case.scaled(viol)
+        t1 = time.perf_counter()
+        with open_executor(cv, None, None, a.jobs, None) as pool:
+            res = optimize(cv, cs, gains=lam, pool=pool, opts=OptimizeOptions(max_simulations=a.max_simulations))
+        sims += res.simulations
+        reopt.append({"scale": viol, "p_sys_before": rv.p_sys, "p_sys_after": res.p_sys, "converged": res.converged,
+                      "simulations": res.simulations, "wall_s": time.perf_counter() - t1})
+        log(f"re-optimize at {viol:.2f}: P_sys {rv.p_sys:.4g} -> {res.p_sys:.4g} ({res.stop_reason}), "
+            f"{res.simulations} simulations, {reopt[-1]['wall_s']:.1f} s")
+        if res.converged:
+            lam = np.array(list(res.gains.values()))
+            held1 = viol
+        scale = viol
+    out.update(loadability_adaptive=held1, reoptimizations=reopt, adaptive_s=time.perf_counter() - t0)
     out["simulations"] = sims
     out["wall_s"] = time.perf_counter() - t_all
     _write(a.output, out)
