@@ -196,11 +196,8 @@ def test_an_entry_without_name_or_threshold_rules():
     assert cs.items[0].threshold is None and not cs.items[0].judge
 
 
-def test_optimize_and_sweep_take_bus_faults_only(ieee11):
-    from pfscreen.studies.optimization import optimize
+def test_sweep_takes_bus_faults_only(ieee11):
     from pfscreen.studies.sweep import sweep
     cs = _parse("contingencies:\n  - {name: A, threshold: 0.05, events: [{t: 1.0, trip_generator: G4}]}\n")
-    with pytest.raises(InputError, match="optimize takes bus faults .* 'A' is an event list"):
-        optimize(ieee11, cs, jobs=0)
     with pytest.raises(InputError, match="sweep-load takes bus faults"):
         sweep(ieee11, cs, [1.0], jobs=0)

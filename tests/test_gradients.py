@@ -231,3 +231,40 @@ def test_adjoint_matches_central_differences_wecc240(wecc, bus, duration, x, cro
         fd = (sim.run(f, gains=lam + e, keep=False).metric.metric
               - sim.run(f, gains=lam - e, keep=False).metric.metric) / 2e-3
         assert abs(fd - g.d_metric[i]) <= 1e-5 * abs(fd)
+
+
+def test_gains_for_with_case_options():
+    """--gains-for on a RAW/DYR case read with the case options (cli.common.prepare_case)."""
+    from pfscreen.cli.common import prepare_case
+    from pfscreen.io.cases import CaseOptions
+    raw = shared_case("wecc240/240busWECC_2018_PSS_fixedshunt.raw")
+    dyr = shared_case("wecc240/240busWECC_2018_PSS_mod.dyr")
+    opts = CaseOptions(dyr=(str(dyr),), unsupported="drop")
+    plain, _ = prepare_case(str(raw), None, None, opts)
+    assert plain.gain_names() == []                    # PSS/E files carry no feedback
+    case, _ = prepare_case(str(raw), None, 1.01, opts, ["kv>=500"])
+    kv = {b.id: b.base_kv for b in case.buses}
+    names = case.gain_names()
+    assert 0 < len(names) < 463 and case.scale == 1.01
+    assert all(kv[m.bus] >= 500 for g in case.generators for m in g.feedback)
+    with pytest.raises(InputError):
+        prepare_case(str(raw), None, None, opts, ["zone=2"])
+
+
+def test_optimize_event_lists_as_bus_faults():
+    """optimize on event lists (N-1 lists): the bus faults 7-9 of 0.24 s written as event
+    lists give the same events, so the same runs, continuation and gains, bit for bit."""
+    cs = load_contingencies("ieee11-faults")
+    bus = replace(cs, items=tuple(c for c in cs if c.bus in (7, 8, 9)))
+    case = load_case("ieee11").scaled(1.1)
+    from pfscreen.io.contingencies import parse_contingencies
+    from pfscreen.io.yamlio import read_yaml
+    text = "contingencies:\n" + "".join(
+        f"  - {{name: ev{c.bus}, threshold: {c.threshold!r}, events: [{{t: {case.fault_time!r}, fault: {c.bus}}}, "
+        f"{{t: {case.fault_time + c.duration!r}, clear_fault: true}}]}}\n" for c in bus)
+    ev = parse_contingencies(read_yaml("ev.yaml", text))
+    assert [c.sequence(case) for c in ev] == [c.sequence(case) for c in bus]
+    rb = optimize(case, bus, jobs=1)
+    re_ = optimize(case, ev, jobs=1)
+    assert rb.converged and re_.converged and re_.p_sys == 0.0
+    assert re_.gains == rb.gains and re_.simulations == rb.simulations and re_.adjoint_runs == rb.adjoint_runs
