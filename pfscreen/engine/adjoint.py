@@ -35,14 +35,17 @@ z_{k-1} and at the end of the (re-solved) trial step, so its adjoint adds ∂J/�
 z_{k-1} and a transposed solve for the trial step; the steps after it grow as 2 h_{k-1},
 a step ending on an event or t_end takes the rest of the segment, and the metric's
 quadrature weights move with the sample instants (∂J/∂t_k). The modes (limiter locks,
-which limit is hit in which step) and the event instants are held: on runs where every
-such decision stays the same under a small change of λ, this is the derivative of what
-the simulator computes, to the Newton tolerance (tests/test_gradients.py). A state put
+which limit is hit in which step) and the event instants are held, at the forward run's
+own values (``replay_modes``: locks have hysteresis, so they are re-decided in the
+forward order, not the sweep's): on runs where every such decision stays the same under
+a small change of λ, this is the derivative of what the simulator computes, to the
+Newton tolerance (tests/test_gradients.py). A state put
 onto its limit by UPDATE is constant (derivative 0: the held mask); R_k of a located step
 is differentiated at its Newton solution (before that clipping).
 
-Cost per step: one residual-with-Jacobian evaluation at z_{k-1} (modes and the history
-term), one at z_k unless the modes did not change (then the previous one is reused),
+Cost per step: one UPDATE evaluation (the mode replay), one residual-with-Jacobian
+evaluation at z_{k-1} (the history term), one at z_k unless the modes did not change
+(then the previous one is reused),
 and the transposed solve: by iterative refinement on an earlier step's factorization
 with the exact Aᵀ (``solve_t``: a few products and solves, to round-off), a fresh
 factorization only where that does not converge (events, large step changes).
