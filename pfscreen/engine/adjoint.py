@@ -798,14 +798,15 @@ def _grid(system, traj, Z, opts, M, midx):
             continue
         hfac[k] = fac
     nl, nm = len(rows), len(system.m_lam)
-    L = dict(L_th=np.array([r[0] for r in rows] + [0.0])[:max(nl, 1)], L_ht=np.array([r[1] for r in rows] + [0.0])[:max(nl, 1)],
-             L_a=np.array([r[2] for r in rows] + [0.0])[:max(nl, 1)], L_b=np.array([r[3] for r in rows] + [0.0])[:max(nl, 1)],
-             L_ga=np.array([r[4] for r in rows]).reshape(nl, N) if nl else np.zeros((1, N)),
-             L_gla=np.array([r[5] for r in rows]).reshape(nl, nm) if nl else np.zeros((1, nm)),
-             L_zt=np.array([r[6] for r in rows]).reshape(nl, N) if nl else np.zeros((1, N)),
-             L_gb=np.array([r[7] for r in rows]).reshape(nl, N) if nl else np.zeros((1, N)),
-             L_glb=np.array([r[8] for r in rows]).reshape(nl, nm) if nl else np.zeros((1, nm)),
-             L_zn=np.array([r[9] for r in rows]).reshape(nl, N) if nl else np.zeros((1, N)))
+
+    def col(j, width):
+        """Column j of the rows as an array (one dummy row when there are none: numba
+        needs the arrays to exist)."""
+        if width is None:
+            return np.array([r[j] for r in rows] if nl else [0.0])
+        return np.array([r[j] for r in rows]).reshape(nl, width) if nl else np.zeros((1, width))
+    L = dict(L_th=col(0, None), L_ht=col(1, None), L_a=col(2, None), L_b=col(3, None), L_ga=col(4, N),
+             L_gla=col(5, nm), L_zt=col(6, N), L_gb=col(7, N), L_glb=col(8, nm), L_zn=col(9, N))
     return hdep, hfac, loc, L, nl, unexplained
 
 
@@ -844,7 +845,8 @@ def gains_gradient(system, traj, dJw: np.ndarray, dJv: np.ndarray, k_stop: int =
                   _unit_buffers(system), _unit_buffers(system), system.NET, system.MON, system.LU, system.EL,
                   midx, np.ascontiguousarray(dJw, dtype=float),
                   np.ascontiguousarray(dJv, dtype=float), dJt, hdep, hfac, loc, L["L_th"], L["L_ht"], L["L_a"],
-                  L["L_b"], L["L_ga"], L["L_gla"], L["L_zt"], L["L_gb"], L["L_glb"], L["L_zn"], M, Mj, Prior, grad, stats)
+                  L["L_b"], L["L_ga"], L["L_gla"], L["L_zt"], L["L_gb"], L["L_glb"], L["L_zn"], M, Mj, Prior, grad,
+                  stats)
     system.reset()
     if not ok:
         raise FloatingPointError("a Newton matrix of the adjoint sweep is singular")
