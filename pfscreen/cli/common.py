@@ -233,13 +233,17 @@ def metric_options(case, alpha, T, tau, m_bar):
                    tau=m.tau if tau is None else tau, m_bar=m.m_bar if m_bar is None else m_bar)
 
 
-def prepare_case(case_name, gains_file, scale, case_opts=None):
+def prepare_case(case_name, gains_file, scale, case_opts=None, gains_for=None):
     """Load a case (with the case options of ``cli.case_source``: a RAW file and its DYR
-    files, the load model, ...; what reading it dropped is printed), apply --scale and
+    files, the load model, ...; what reading it dropped is printed), apply --gains-for
+    (the default feedback on the units selected, ``case/feedback.py``), --scale and
     --gains; returns (case, gains dict or None)."""
     from pfscreen.cli.case_source import read_case
     from pfscreen.io.gains import load_gains
     case = read_case(case_name, case_opts)
+    if gains_for:
+        from pfscreen.case.feedback import GainSelection, default_feedback
+        case = default_feedback(case, GainSelection.parse(gains_for))
     if scale is not None:
         limits.positive("--scale", scale, hi=limits.MAX_SCALE)
         case = case.scaled(scale)

@@ -336,6 +336,11 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
               help="Objective evaluations per optimization stage.")
 @click.option("--max-simulations", type=int, default=20000, show_default=True, help="Simulation budget.")
 @click.option("--fd-step", type=float, default=5e-3, show_default=True, help="Finite-difference step on λ.")
+@click.option("--gradient", type=click.Choice(["adjoint", "fd"]), default="adjoint", show_default=True,
+              help="Gradients: exact (adjoint, one run per contingency) or forward differences (one run per gain).")
+@click.option("--gains-for", "gains_for", multiple=True, metavar="SEL",
+              help="Add the default feedback (docs/gradients.md) to the units selected: area=A[,B], kv>=KV, "
+                   "kv<=KV, kv=LO-HI, gen=NAME[,NAME] (repeatable: all must hold); units with feedback keep it.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="HDF5 result file (gains YAML beside it).")
 @click.option("--gains-out", type=click.Path(dir_okay=False), help="Gains YAML to write (default OUT.gains.yaml).")
 @click.option("--overwrite", is_flag=True, help="Replace existing output files (the result and the gains YAML).")
@@ -345,8 +350,8 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
 @guarded
 @executor_options
 def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, max_simulations, fd_step,
-             output, gains_out, overwrite, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json,
-             case_opts, executor):
+             gradient, gains_for, output, gains_out, overwrite, quiet, gains_file, scale, step, alpha, T, tau, m_bar,
+             as_json, case_opts, executor):
     """Optimize the power-flow feedback gains until P_sys = 0 (exit 3 if not reached)."""
     from pfscreen.io.gains import write_gains
     from pfscreen.engine.integrator import Options
@@ -360,7 +365,7 @@ def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, m
     if gains_file and warm_start:
         raise InputError("give --gains or --warm-start, not both", None, "--warm-start")
     check_output(output)
-    case, _ = prepare_case(case_name, gains_file or warm_start, scale, case_opts)
+    case, _ = prepare_case(case_name, gains_file or warm_start, scale, case_opts, gains_for)
     _need_gains(case)
     cset = _load_faults(faults_name, case)
     lo, hi = parse_bounds(bounds) if bounds else (-DEFAULT_BOUND, DEFAULT_BOUND)
@@ -377,10 +382,11 @@ def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, m
     if np.any(lam0 < lo) or np.any(lam0 > hi):
         raise InputError(f"the starting gains lie outside the bounds {lo:g}:{hi:g}", None, "--bounds")
     oo = OptimizeOptions(bounds=(lo, hi), fd_step=fd_step, max_iterations=max_iterations,
-                         max_simulations=max_simulations)
+                         max_simulations=max_simulations, gradient=gradient)
     options = {"step": step, "scale": case.scale, "metric": mopts.__dict__, "initial_gains": case.gains(),
-               "warm_start": warm_start, "bounds": [lo, hi], "fd_step": fd_step,
-               "max_iterations": max_iterations, "max_simulations": max_simulations, **case_opts.given()}
+               "warm_start": warm_start, "bounds": [lo, hi], "fd_step": fd_step, "gradient": gradient,
+               "gains_for": list(gains_for), "max_iterations": max_iterations, "max_simulations": max_simulations,
+               **case_opts.given()}
     quiet = quiet or not sys.stderr.isatty()
     names = case.gain_names()
     rf = rec = None
@@ -433,7 +439,8 @@ def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, m
 def _need_gains(case) -> None:
     if not case.gain_names():
         raise InputError("the case has no monitored branches, so there are no gains to optimize"
-                         + (" (a PSS/E case gets them from a YAML overlay: `feedback:`, docs/case-format.md)"
+                         + (" (a PSS/E case gets them from a YAML overlay, `feedback:` in docs/case-format.md, "
+                               "or from --gains-for, docs/gradients.md)"
                             if case.sources else ""), case.file, "generators[].feedback")
 
 
@@ -456,6 +463,11 @@ def _load_faults(faults_name, case, hint=" (calibrate them with screen --calibra
 @click.option("--bounds", default=None, metavar="LO:HI", help="Bounds on every gain (default -5:5).")
 @click.option("--max-iterations", type=int, default=60, show_default=True)
 @click.option("--max-simulations", type=int, default=20000, show_default=True, help="Budget per re-optimization.")
+@click.option("--gradient", type=click.Choice(["adjoint", "fd"]), default="adjoint", show_default=True,
+              help="Gradients: exact (adjoint, one run per contingency) or forward differences (one run per gain).")
+@click.option("--gains-for", "gains_for", multiple=True, metavar="SEL",
+              help="Add the default feedback (docs/gradients.md) to the units selected: area=A[,B], kv>=KV, "
+                   "kv<=KV, kv=LO-HI, gen=NAME[,NAME] (repeatable: all must hold); units with feedback keep it.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="HDF5 result file.")
 @click.option("--overwrite", is_flag=True)
 @click.option("--resume", is_flag=True, help="Continue an interrupted sweep in -o.")
@@ -464,9 +476,9 @@ def _load_faults(faults_name, case, hint=" (calibrate them with screen --calibra
 @case_source_options
 @guarded
 @executor_options
-def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_iterations, max_simulations, output,
-               overwrite, resume, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json, case_opts,
-               executor):
+def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_iterations, max_simulations, gradient,
+               gains_for, output, overwrite, resume, quiet, gains_file, scale, step, alpha, T, tau, m_bar, as_json,
+               case_opts, executor):
     """Grow the load and re-optimize the gains whenever a margin is hit (the paper's Fig. 7)."""
     from pfscreen.engine.integrator import Options
     from pfscreen.store.studies import SweepRecorder, sweep_file, write_sweep
@@ -484,17 +496,18 @@ def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_ite
         raise InputError("--resume needs the output file (-o) of the run to finish", None, "--resume")
     check_output(output)
     svals = parse_scales(scales)
-    case, _ = prepare_case(case_name, gains_file or warm_start, None, case_opts)
+    case, _ = prepare_case(case_name, gains_file or warm_start, None, case_opts, gains_for)
     _need_gains(case)
     cset = _load_faults(faults_name, case, "")
     lo, hi = parse_bounds(bounds) if bounds else (-DEFAULT_BOUND, DEFAULT_BOUND)
-    oo = OptimizeOptions(bounds=(lo, hi), max_iterations=max_iterations, max_simulations=max_simulations)
+    oo = OptimizeOptions(bounds=(lo, hi), max_iterations=max_iterations, max_simulations=max_simulations,
+                         gradient=gradient)
     mopts = metric_options(case, alpha, T, tau, m_bar)
     limits.check_case(case, mopts, step, max([c.duration for c in cset] + [CCT_MAX]))
     lam0 = list(case.gains().values())
     options = {"scales": scales, "step": step, "metric": mopts.__dict__, "initial_gains": case.gains(),
                "bounds": [lo, hi], "max_iterations": max_iterations, "max_simulations": max_simulations,
-               **case_opts.given()}
+               "gradient": gradient, "gains_for": list(gains_for), **case_opts.given()}
     notes: list = []         # limits widened at t = 0 depend on the scale: each scale's are in its record
     quiet = quiet or not sys.stderr.isatty()
     prog = Progress(len(svals), "load sweep", quiet)

@@ -170,6 +170,10 @@ def _run_task(task: tuple) -> dict:
             return _task_sim(*task[1:])
         if kind == "cct":
             return _task_cct(*task[1:])
+        if kind == "grad":
+            return _task_grad(*task[1:])
+        if kind == "grad_events":
+            return _task_grad_events(*task[1:])
         if kind == "events":
             return _task_events(*task[1:])
         if kind == "cct_events":
@@ -195,6 +199,35 @@ def _task_sim(scale, bus, duration, x, gains, keep=False, t_end=None):
     if keep:
         out["trajectory"] = res
     return out
+
+
+def grad_task(scale: float, bus: int, duration: float, x, gains) -> tuple:
+    """The task of one fault simulation with the exact gradient of its penalty (adjoint):
+    the result is the simulation summary plus ``gradient`` (dP/dλ) and ``gradient_metric``
+    (dM/dλ), lists in the case's gain order (zero where P is capped)."""
+    return ("grad", float(scale), bus, float(duration), x, tuple(map(float, gains)))
+
+
+def _task_grad(scale, bus, duration, x, gains):
+    from pfscreen.studies.gradients import penalty_gradient
+    from pfscreen.studies.simulate import Fault
+    sim = _simulator(scale)
+    g = penalty_gradient(sim, Fault(bus, duration, x=x), gains=np.asarray(gains, dtype=float))
+    return dict(g.summary, gradient=g.d_penalty.tolist(), gradient_metric=g.d_metric.tolist(),
+                adjoint=g.stats)
+
+
+def grad_event_task(scale: float, events, gains) -> tuple:
+    """``grad_task`` for a timed event list (engine Events; the spread stability rule)."""
+    return ("grad_events", float(scale), tuple(events), tuple(map(float, gains)))
+
+
+def _task_grad_events(scale, events, gains):
+    from pfscreen.studies.gradients import penalty_gradient
+    sim = _simulator(scale)
+    g = penalty_gradient(sim, events=list(events), gains=np.asarray(gains, dtype=float))
+    return dict(g.summary, gradient=g.d_penalty.tolist(), gradient_metric=g.d_metric.tolist(),
+                adjoint=g.stats)
 
 
 def _task_events(scale, events, gains, keep=False, criteria=None, t_end=None):
@@ -304,7 +337,11 @@ def warm_kernels(case, state: dict | None = None) -> None:
         else:
             with using_state(state):
                 sim = _simulator(case.scale)
-        sim.run(Fault(case.buses[0].key, 0.01), t_end=case.fault_time + 0.03, keep=True)
+        res = sim.run(Fault(case.buses[0].key, 0.01), t_end=case.fault_time + 0.03, keep=True,
+                      states=bool(len(sim.system.m_lam)))
+        if len(sim.system.m_lam):         # the adjoint's entries too (gradient tasks)
+            from pfscreen.engine.adjoint import gains_gradient
+            gains_gradient(sim.system, res.trajectory, np.zeros_like(res.omega), np.zeros_like(res.v))
 
     _with_cache_lock(_kernel_kind(case), warm)
 

@@ -26,6 +26,93 @@ class MetricValue:
     window_complete: bool      # False when the run ended before tf + T
 
 
+def window_nodes(t, t_clear: float, T: float):
+    """The quadrature nodes of the metric window [tf, tf + T] on the sample instants t:
+    (node instants, i0, i1, s) with each node's value = x[i0] + s (x[i1] - x[i0]) — the
+    sample itself (s = 0) except where the window starts or ends between two samples."""
+    t = np.asarray(t, dtype=float)
+    t_end = t_clear + T
+    start = max(int(np.searchsorted(t, t_clear, side="right")) - 1, 0)
+    stop = int(np.searchsorted(t, t_end, side="left"))
+    idx = np.arange(start, min(stop + 1, len(t)))
+    tt = t[idx].copy()
+    i0, i1, s = idx.copy(), idx.copy(), np.zeros(len(idx))
+    if len(tt) > 1 and tt[0] < t_clear:     # no sample at tf: start the window there
+        s[0] = (t_clear - tt[0]) / (tt[1] - tt[0])
+        i1[0] = idx[1]
+        tt[0] = t_clear
+    if len(tt) and tt[-1] > t_end:      # cut the last interval at tf + T
+        k = len(tt) - 1
+        i0[k], i1[k] = idx[k - 1], idx[k]
+        s[k] = (t_end - t[idx[k - 1]]) / (t[idx[k]] - t[idx[k - 1]])
+        tt[k] = t_end
+    return tt, i0, i1, s
+
+
+def metric_gradient(t, omega, v, v0, t_clear: float, opts: MetricOptions) -> tuple[np.ndarray, np.ndarray]:
+    """∂M/∂ω (samples × units) and ∂M/∂|V| (samples × buses) of :func:`compute_metric`'s
+    M on the same samples (the trapezoidal rule and the window's interpolation included)."""
+    tt, i0, i1, s = window_nodes(t, t_clear, opts.T)
+    dw = np.zeros(np.shape(omega))
+    dv = np.zeros(np.shape(v))
+    if len(tt) < 2:
+        return dw, dv
+    w = omega[i0] + s[:, None] * (omega[i1] - omega[i0])
+    vv = v[i0] + s[:, None] * (v[i1] - v[i0])
+    a = 1.0 - np.exp(-(tt - t_clear) / opts.tau)
+    d = np.diff(tt)
+    q = np.zeros(len(tt))           # trapezoid weights: Σ q_j f_j = np.trapezoid(f, tt)
+    q[:-1] += 0.5 * d
+    q[1:] += 0.5 * d
+    c = (q * a / opts.T)[:, None]
+    gw = c * 2.0 * opts.alpha * (w - w.mean(axis=1, keepdims=True))
+    gv = c * 2.0 * (vv - v0) / v0 ** 2
+    for g, out in ((gw, dw), (gv, dv)):
+        np.add.at(out, i0, (1.0 - s)[:, None] * g)
+        np.add.at(out, i1, s[:, None] * g)
+    return dw, dv
+
+
+def metric_time_gradient(t, omega, v, v0, t_clear: float, opts: MetricOptions) -> np.ndarray:
+    """∂M/∂t_j (1/s, one per sample) of :func:`compute_metric`'s M with the sampled values
+    held: through the trapezoid weights and the weighting 1 - exp(-(t - tf)/τ) at the nodes
+    on samples, and through the interpolation weight of a node between two samples (the
+    window's ends). The adjoint needs it where the sample instants move with λ (after a
+    located crossing)."""
+    t = np.asarray(t, dtype=float)
+    tt, i0, i1, s = window_nodes(t, t_clear, opts.T)
+    out = np.zeros(len(t))
+    if len(tt) < 2:
+        return out
+    w = omega[i0] + s[:, None] * (omega[i1] - omega[i0])
+    vv = v[i0] + s[:, None] * (v[i1] - v[i0])
+    e = np.exp(-(tt - t_clear) / opts.tau)
+    a = 1.0 - e
+    dev = w - w.mean(axis=1, keepdims=True)
+    Fn = opts.alpha * np.sum(dev ** 2, axis=1) + np.sum(((vv - v0) / v0) ** 2, axis=1)
+    g = a * Fn
+    d = np.diff(tt)
+    q = np.zeros(len(tt))
+    q[:-1] += 0.5 * d
+    q[1:] += 0.5 * d
+    # node instants: ∂/∂tt_n Σ ½ d_j (g_j + g_{j+1}) = ½ (g_{n-1} + g_n) - ½ (g_n + g_{n+1}), plus the weighting
+    dtt = q * (e / opts.tau) * Fn
+    dtt[1:] += 0.5 * (g[:-1] + g[1:])
+    dtt[:-1] -= 0.5 * (g[:-1] + g[1:])
+    on_sample = (i0 == i1) & (s == 0.0)
+    np.add.at(out, i0[on_sample], dtt[on_sample] / opts.T)
+    # interpolated nodes (fixed instants): s = (τ - t_i0)/(t_i1 - t_i0) moves with both samples
+    for n in np.flatnonzero(~on_sample):
+        j0, j1 = i0[n], i1[n]
+        D = t[j1] - t[j0]
+        dFds = (np.sum(2.0 * opts.alpha * dev[n] * (omega[j1] - omega[j0]))
+                + np.sum(2.0 * (vv[n] - v0) / v0 ** 2 * (v[j1] - v[j0])))
+        dMds = q[n] * a[n] * dFds / opts.T
+        out[j0] += dMds * (s[n] - 1.0) / D
+        out[j1] += dMds * (-s[n] / D)
+    return out
+
+
 def compute_metric(t, omega, v, v0, t_clear: float, opts: MetricOptions,
                    stable: bool = True) -> MetricValue:
     """M, its parts and P from sampled speeds ``omega`` (time × gen) and bus voltage
@@ -36,24 +123,10 @@ def compute_metric(t, omega, v, v0, t_clear: float, opts: MetricOptions,
     """
     t = np.asarray(t)
     t_end = t_clear + opts.T
-    start = int(np.searchsorted(t, t_clear, side="right")) - 1
-    start = max(start, 0)
-    stop = int(np.searchsorted(t, t_end, side="left"))
-    tt = t[start:stop + 1].astype(float)
-    w = omega[start:stop + 1]
-    vv = v[start:stop + 1]
-    if len(tt) > 1 and tt[0] < t_clear:     # no sample at tf: start the window there
-        s = (t_clear - tt[0]) / (tt[1] - tt[0])
-        w = np.concatenate([(w[0] + s * (w[1] - w[0]))[None], w[1:]])
-        vv = np.concatenate([(vv[0] + s * (vv[1] - vv[0]))[None], vv[1:]])
-        tt = np.concatenate([[t_clear], tt[1:]])
+    tt, i0, i1, s = window_nodes(t, t_clear, opts.T)
+    w = omega[i0] + s[:, None] * (omega[i1] - omega[i0])
+    vv = v[i0] + s[:, None] * (v[i1] - v[i0])
     complete = t[-1] >= t_end - 1e-9
-    if len(tt) and tt[-1] > t_end:      # cut the last interval at tf + T
-        k = len(tt) - 1
-        s = (t_end - tt[k - 1]) / (tt[k] - tt[k - 1])
-        w = np.concatenate([w[:k], (w[k - 1] + s * (w[k] - w[k - 1]))[None]])
-        vv = np.concatenate([vv[:k], (vv[k - 1] + s * (vv[k] - vv[k - 1]))[None]])
-        tt = np.concatenate([tt[:k], [t_end]])
     a = 1.0 - np.exp(-(tt - t_clear) / opts.tau)
     fw = opts.alpha * np.sum((w - w.mean(axis=1, keepdims=True)) ** 2, axis=1) * a
     fv = np.sum(((vv - v0) / v0) ** 2, axis=1) * a

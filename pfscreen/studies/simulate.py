@@ -87,6 +87,7 @@ class SimulationResult:
     severity: float | None = None               # severity index SI (criteria module)
     alive: np.ndarray | None = None             # time × unit in service
     unit_island: np.ndarray | None = None       # time × unit island (-1: not energized)
+    trajectory: object = None      # the engine's Trajectory with every state (run(states=True))
 
     @property
     def stable(self) -> bool:
@@ -169,10 +170,12 @@ class Simulator:
 
     def run(self, fault: Fault | None = None, t_end: float | None = None, gains=None, keep: bool = True,
             events: list[Event] | None = None, rule: str | None = None,
-            criteria: "crit.Criteria | None" = None) -> SimulationResult:
+            criteria: "crit.Criteria | None" = None, states: bool = False) -> SimulationResult:
         """Simulate ``fault`` or a list of ``events`` (None: undisturbed) up to ``t_end``
         (default: the later of the clearing and the last event, plus the metric window).
-        ``keep=False`` skips the output arrays the metric does not need.
+        ``keep=False`` skips the output arrays the metric does not need; ``states=True``
+        keeps the engine's trajectory with every state (``SimulationResult.trajectory``:
+        the adjoint needs it).
 
         ``rule`` decides loss of synchronism (``spread``, the default: the angle spread
         within an island passes 180°; ``coi``: a machine slips a pole against its
@@ -210,7 +213,7 @@ class Simulator:
         if t_end is None:
             t_end = max(t_clear, t_last) + self.metric_options.T
         opts = self.options if rule == "spread" else replace(self.options, max_spread=crit.COI_STOP)
-        tr = integrate(sysm, events, t_end, opts)
+        tr = integrate(sysm, events, t_end, opts, states=states)
         omega = tr.signals["OMEGA"]
         vmag = np.abs(tr.V)
         status, message, t_unst, unit = tr.status, tr.message, tr.t_unstable, None
@@ -247,7 +250,8 @@ class Simulator:
         res = SimulationResult(status, message, fault, t_clear, tr.t, tr.delta, omega, vmag, theta,
                                p_branch, pm, efd, mv, spread, tr.stats, names=self._names, islands=tr.islands,
                                stability_rule=rule, t_unstable=t_unst, unstable_unit=unit, t_fault=rp.t_fault,
-                               uncleared=list(rp.uncleared), alive=tr.alive, unit_island=island)
+                               uncleared=list(rp.uncleared), alive=tr.alive, unit_island=island,
+                               trajectory=tr if states else None)
         if criteria is not None:
             self._judge(res, tr, dev, criteria.with_rule(rule), rp, t_last)
         res.wall_s = time.perf_counter() - wall
