@@ -113,3 +113,42 @@ def leadlag(x, u, Ta, Tb):
     returns (output, dx/dt, ∂out/∂x, ∂out/∂u)."""
     r = Ta / Tb
     return x + r * (u - x), (u - x) / Tb, 1.0 - r, r
+
+
+# Row operations on gradient vectors. Array-to-array slice assignment (``g[:] = a * h``)
+# costs 0.2-0.8 s of compilation per site (numba builds a shape-mismatch error path each
+# time) and array expressions allocate; these loops compute the same numbers.
+
+@njit(inline="always", cache=True)
+def vcopy(dst, src):
+    """dst[:] = src"""
+    for j in range(src.shape[0]):
+        dst[j] = src[j]
+
+
+@njit(inline="always", cache=True)
+def vscale(dst, a, src):
+    """dst[:] = a * src"""
+    for j in range(src.shape[0]):
+        dst[j] = a * src[j]
+
+
+@njit(inline="always", cache=True)
+def vdiv(dst, src, a):
+    """dst[:] = src / a"""
+    for j in range(src.shape[0]):
+        dst[j] = src[j] / a
+
+
+@njit(inline="always", cache=True)
+def vneg(dst, src):
+    """dst[:] = -src"""
+    for j in range(src.shape[0]):
+        dst[j] = -src[j]
+
+
+@njit(inline="always", cache=True)
+def vadd(dst, src):
+    """dst += src"""
+    for j in range(src.shape[0]):
+        dst[j] += src[j]

@@ -173,7 +173,10 @@ def limited_lag(flags, x, v, K, T, lo, hi, dlo, dhi, mode):
 
 # ----------------------------------------------------------------------------- DC exciter core
 
-@njit(inline="always", cache=True)
+# Not inlined: inlining copies the callee's IR block by block with its whole scope
+# (quadratic in its size: 1.4 s per family); IEEET1 and the DC16 models share this one
+# compiled function (typed switches, see ieeet1.kernel).
+@njit(cache=True)
 def dc_device(flags, k, x, u, f, y, zc, mode, Jx, Ju, Yx,
               has_ll, TR, KA, TA, TB, TC, KE, TE, KF, TF, vref, vrmax, vrmin, vt_scaled, floor0, sa, sb):
     """One device of the DC-exciter family. States: 0 vm, [1 xll], then vr, efd, xf.
@@ -410,7 +413,7 @@ def dc16_kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     """Kernel of IEEEX1, EXDC2, ESDC1A, ESDC2A (their layout; the two switches in the
     derived rows vt_scaled and floor0)."""
     for k in range(x.shape[1]):
-        dc_device(flags, k, x, u, f, y, zc, mode, Jx, Ju, Yx, True,
+        dc_device(flags, k, x, u, f, y, zc, mode, Jx, Ju, Yx, bool(True),
                   p[_TR, k], p[_KA, k], p[_TA, k], p[_TB, k], p[_TC, k], p[_KEF, k], p[_TE, k], p[_KF, k],
                   p[_TF, k], p[_VREF, k], p[_VRMAXF, k], p[_VRMINF, k], p[_VTS, k] != 0.0, p[_FL0, k] != 0.0,
                   p[_SA, k], p[_SB, k])

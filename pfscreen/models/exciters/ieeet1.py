@@ -42,9 +42,10 @@ R = dc_rows(PARAMS)
 @njit(cache=True)
 def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     for k in range(x.shape[1]):
-        dc_device(flags, k, x, u, f, y, zc, mode, Jx, Ju, Yx, False,
+        # typed switches (bool(), not literals): the same compiled dc_device as the DC16 models
+        dc_device(flags, k, x, u, f, y, zc, mode, Jx, Ju, Yx, bool(False),
                   p[TR, k], p[KA, k], p[TA, k], 0.0, 0.0, p[KEF, k], p[TE, k], p[KF, k], p[TF, k],
-                  p[VREF, k], p[VRMAXF, k], p[VRMINF, k], False, False, p[SA, k], p[SB, k])
+                  p[VREF, k], p[VRMAXF, k], p[VRMINF, k], bool(False), bool(False), p[SA, k], p[SB, k])
 
 
 def initialize(p, sig):

@@ -422,10 +422,13 @@ def subtransient_kernel(flags, p, x, u, f, y, Jx, Ju, Yx, Yu, rows, salient, sat
     C = np.zeros(NC)
     W = np.zeros((12, NP))
     cols = COLS_SALIENT if salient else COLS_ROUND
+    # the switches as typed values, not literals: literal arguments would make numba
+    # compile subtransient (1.5 s) once per family; typed, the four families share one
+    sal, kind, arg, ps = bool(salient), int(sat_kind), int(sat_arg), bool(per_speed)
     for k in range(x.shape[1]):
         for j in range(NC):
             C[j] = p[rows[j], k] if rows[j] >= 0 else 1.0
-        subtransient(flags, k, C, x, u, f, y, Jx, Ju, Yx, Yu, salient, sat_kind, sat_arg, W, cols, per_speed)
+        subtransient(flags, k, C, x, u, f, y, Jx, Ju, Yx, Yu, sal, kind, arg, W, cols, ps)
 
 
 def constants(p, rows, fam_params):

@@ -33,6 +33,7 @@ import numpy as np
 from numba import njit
 
 from pfscreen.models.base import JAC, Family, Param
+from pfscreen.models.blocks import vcopy, vdiv, vneg, vscale
 from pfscreen.models.governors.common import improper_leadlag, negative, ordered, positive
 from pfscreen.models.stabilizers.common import (INPUTS, I_VT, code_problems, emit, leadlag_g, measure, measure0,
                                                 remote_bus_problems, washout_g)
@@ -67,20 +68,20 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     for k in range(x.shape[1]):
         s, fl[7] = measure(p[ICS, k], u, k, x[7, k], 7, NS, p[OMEGA_B, k], g_s, g_fz, jac)
         if jac:
-            G[7] = g_fz
+            vcopy(G[7], g_fz)
         # filter N(s)/D(s) in controllable canonical form
         n, d, c = filter_coefficients(p[A1, k], p[A2, k], p[A3, k], p[A4, k], p[A5, k], p[A6, k], d, c)
         if n == 0:
             yf = s
             if jac:
-                g_y[:] = g_s
+                vcopy(g_y, g_s)
         else:
             cn = c[n] / d[n]
             yf = cn * s
             acc = s
             if jac:
-                g_y[:] = cn * g_s
-                g_acc[:] = g_s
+                vscale(g_y, cn, g_s)
+                vcopy(g_acc, g_s)
             for j in range(n):
                 cj = c[j] - cn * d[j]
                 yf += cj * x[j, k]
@@ -91,25 +92,25 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
             for j in range(n - 1):
                 fl[j] = x[j + 1, k]
                 if jac:
-                    G[j] = ev[j + 1]
+                    vcopy(G[j], ev[j + 1])
             fl[n - 1] = acc / d[n]
             if jac:
-                G[n - 1] = g_acc / d[n]
+                vdiv(G[n - 1], g_acc, d[n])
         for j in range(n, 4):
             fl[j] = -x[j, k]
             if jac:
-                G[j] = -ev[j]
+                vneg(G[j], ev[j])
         o1, fl[4] = leadlag_g(x[4, k], 4, yf, g_y, p[T1, k], p[T2, k], ev, g_o, g_f, jac)
         if jac:
-            G[4] = g_f
-            g1[:] = g_o
+            vcopy(G[4], g_f)
+            vcopy(g1, g_o)
         o2, fl[5] = leadlag_g(x[5, k], 5, o1, g1, p[T3, k], p[T4, k], ev, g_o, g_f, jac)
         if jac:
-            G[5] = g_f
-            g2[:] = g_o
+            vcopy(G[5], g_f)
+            vcopy(g2, g_o)
         vraw, fl[6] = washout_g(x[6, k], 6, o2, g2, p[KS, k], p[T5, k], p[T6, k], ev, g_o, g_f, jac)
         if jac:
-            G[6] = g_f
+            vcopy(G[6], g_f)
         emit(flags, k, vraw, g_o, p[LSMIN, k], p[LSMAX, k], p[VCU, k], p[VCL, k], u[I_VT, k], fl, G, NS, NI,
              f, y, zc, Jx, Ju, Yx, Yu)
 

@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit
 
 from pfscreen.models.base import JAC, Family, Param
+from pfscreen.models.blocks import vadd, vcopy
 from pfscreen.models.governors.common import improper_leadlag, negative, ordered, positive
 from pfscreen.models.stabilizers.common import (INPUTS, I_VT, code_problems, emit, lag_g, leadlag_g, measure,
                                                 measure0, remote_bus_problems, washout_g)
@@ -48,29 +49,29 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     for k in range(x.shape[1]):
         s1, fl[6] = measure(p[ICS1, k], u, k, x[6, k], 6, NS, p[OMEGA_B, k], g_s, g_fz, jac)
         if jac:
-            G[6] = g_fz
+            vcopy(G[6], g_fz)
         i1, fl[0] = lag_g(x[0, k], 0, s1, g_s, p[K1, k], p[T1, k], ev, g_o, g_f, jac)
         if jac:
-            G[0] = g_f
-            gsum[:] = g_o
+            vcopy(G[0], g_f)
+            vcopy(gsum, g_o)
         s2, fl[7] = measure(p[ICS2, k], u, k, x[7, k], 7, NS, p[OMEGA_B, k], g_s, g_fz, jac)
         if jac:
-            G[7] = g_fz
+            vcopy(G[7], g_fz)
         i2, fl[1] = lag_g(x[1, k], 1, s2, g_s, p[K2, k], p[T2, k], ev, g_o, g_f, jac)
         if jac:
-            G[1] = g_f
-            gsum += g_o
+            vcopy(G[1], g_f)
+            vadd(gsum, g_o)
         w, fl[2] = washout_g(x[2, k], 2, i1 + i2, gsum, 1.0, p[T3, k], p[T4, k], ev, g_o, g_f, jac)
         v = w
         if jac:
-            G[2] = g_f
-            gv[:] = g_o
+            vcopy(G[2], g_f)
+            vcopy(gv, g_o)
         for j in range(3):
             ta, tb = (T5, T6) if j == 0 else ((T7, T8) if j == 1 else (T9, T10))
             v, fl[3 + j] = leadlag_g(x[3 + j, k], 3 + j, v, gv, p[ta, k], p[tb, k], ev, g_o, g_f, jac)
             if jac:
-                G[3 + j] = g_f
-                gv[:] = g_o
+                vcopy(G[3 + j], g_f)
+                vcopy(gv, g_o)
         emit(flags, k, v, gv, p[LSMIN, k], p[LSMAX, k], p[VCU, k], p[VCL, k], u[I_VT, k], fl, G, NS, NI,
              f, y, zc, Jx, Ju, Yx, Yu)
 
