@@ -52,6 +52,8 @@ def _kernel_list(kernels):
 def _kernel(fam):
     """The family's kernel compiled for the common signature (cached on disk by numba)."""
     from numba.core.errors import NumbaExperimentalFeatureWarning
+    from pfscreen.engine import precompile
+    precompile.wait()           # a child may be compiling it (System.__init__)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)
         fam.kernel.compile(KERNEL_SIG)
@@ -115,6 +117,8 @@ class System:
 
     def __init__(self, case: Case, pf=None):
         self.case = case
+        from pfscreen.engine import precompile
+        precompile.start(case)      # on a cold cache: children compile while the power flow runs
         self.pf = pf if pf is not None else _powerflow()(case)
         self.nb = nb = len(case.buses)
         self.bidx = bidx = case.bus_index()

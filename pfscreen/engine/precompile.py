@@ -1,0 +1,258 @@
+"""Cold-cache compilation in parallel: the kernels a case needs that numba's disk cache
+lacks are compiled by two child processes, which write them to the cache; the parent
+(System) meanwhile solves the power flow and builds its arrays, then loads them.
+
+On a cold cache a large case compiles for about a minute in one process (the engine's
+kernels ~18 s, each family 0.2-4 s); split over two processes it takes about half. The
+split is by *compile groups*: families whose kernels reach a common non-inlined compiled
+helper (e.g. the four subtransient machines, IEEET1 and the DC16 exciters) are compiled
+in the same child, since two processes must never compile (and write the cache index of)
+the same function at once. The engine is warmed by a two-bus GENCLS case (the engine's
+compiled functions are typed by the case's array types, not by its models).
+
+"Cold" is read from numba's cache index files (``_missing``). A wrong guess only costs
+time: a kernel thought cached is compiled by the parent as before, one thought missing is
+loaded by a child. ``PFSCREEN_PARALLEL_COMPILE=0`` turns this off (children run with it).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+
+ENV = "PFSCREEN_PARALLEL_COMPILE"
+MIN_WORK_S = 4.0          # below this much estimated compilation, two process starts do not pay
+ENGINE_S = 18.0           # the engine's compile time, CPU s, in the units of _cost
+_CHILD_TIMEOUT_S = 600.0
+
+_pending: list = []       # (Popen, lock fd) of running children
+
+
+def _engine_dispatchers():
+    from pfscreen.engine import integrator, kernels
+    from pfscreen.network import sparse
+    return [kernels.evaluate, kernels.build_and_factor, kernels.newton_solve, integrator.newton,
+            integrator.advance, integrator.jump, integrator.run_segments, sparse.factor, sparse.solve]
+
+
+def _cached(disp, sig=None) -> bool:
+    """Whether numba's disk cache holds ``disp`` for ``sig`` (any signature when None).
+    Reads numba's index file (private API): on any surprise, True (then nothing is
+    compiled in parallel, as before)."""
+    try:
+        cache = disp._cache
+        index = cache._cache_file._load_index()       # {} when absent or for an edited source
+        if sig is None:
+            return bool(index)
+        from numba.core.registry import cpu_target
+        return cache._index_key(sig, cpu_target.target_context.codegen()) in index
+    except Exception:  # noqa: BLE001 - a guess; see the module doc
+        return True
+
+
+def _callees(disp) -> set:
+    """The non-inlined compiled functions reachable from ``disp`` (through inlined ones
+    too), ``disp`` included: what compiling it may compile and write to the cache."""
+    from numba.core.registry import CPUDispatcher
+    out, stack, seen = {disp}, [disp], set()
+    while stack:
+        f = stack.pop()
+        if id(f) in seen:
+            continue
+        seen.add(id(f))
+        code = f.py_func.__code__
+        names = set(code.co_names)
+        for c in code.co_consts:
+            if hasattr(c, "co_names"):
+                names |= set(c.co_names)
+        for n in names:
+            v = f.py_func.__globals__.get(n)
+            if isinstance(v, CPUDispatcher):
+                if v.targetoptions.get("inline", "never") == "never":
+                    out.add(v)
+                stack.append(v)
+    return out
+
+
+def _cost(roots) -> float:
+    """Estimated compile time (CPU s) of family kernels: their bytecode and that of every
+    compiled function they reach, each counted once (a function shared by several is
+    compiled once), at about 1 s per 2.2 kB on this machine; a rough guess is enough to
+    balance two processes."""
+    from numba.core.registry import CPUDispatcher
+    total, stack, seen = 0, list(roots), set()
+    while stack:
+        f = stack.pop()
+        if id(f) in seen:
+            continue
+        seen.add(id(f))
+        total += len(f.py_func.__code__.co_code)
+        for n in f.py_func.__code__.co_names:
+            v = f.py_func.__globals__.get(n)
+            if isinstance(v, CPUDispatcher):
+                stack.append(v)
+    return 0.1 * len(roots) + total / 2200.0
+
+
+def _case_families(case) -> dict:
+    """name -> Family of every device model the case's generating units use."""
+    from pfscreen.models import registry
+    out = {}
+    for g in case.generators:
+        if not (g.in_service and g.machine is not None):
+            continue
+        for dev in (g.machine, g.governor, g.stabilizer, g.exciter):
+            fam = registry.family(dev.model) if dev is not None else None
+            if fam is not None:
+                out[fam.name] = fam
+    return out
+
+
+def _plan(case):
+    """Two lists of work items (family names, "engine") for the children, or None when
+    the cache holds what the case needs or too little is missing to pay for two process
+    starts."""
+    from pfscreen.models import registry
+    from pfscreen.models.base import KERNEL_SIG
+    items = {}          # name -> (resources, kernel or None for the engine)
+    by_kernel = {}
+    for name, fam in _case_families(case).items():
+        if id(fam.kernel) in by_kernel or _cached(fam.kernel, KERNEL_SIG):
+            continue
+        by_kernel[id(fam.kernel)] = name
+        items[name] = (_callees(fam.kernel), fam.kernel)
+    if not all(_cached(d) for d in _engine_dispatchers()):
+        warm = registry.family("GENCLS").kernel        # the warm-up case's model
+        items["engine"] = (set(_engine_dispatchers()) | _callees(warm), None)
+
+    def cost(names):
+        return (ENGINE_S if "engine" in names else 0.0) + \
+            _cost([items[n][1] for n in names if items[n][1] is not None])
+    if not items or cost(list(items)) < MIN_WORK_S:
+        return None
+    # compile groups: items sharing a compiled function (union-find on the resources)
+    parent = {n: n for n in items}
+
+    def root(n):
+        while parent[n] != n:
+            n = parent[n]
+        return n
+    owner = {}
+    for n, (res, _) in items.items():
+        for d in res:
+            if id(d) in owner:
+                parent[root(n)] = root(owner[id(d)])
+            else:
+                owner[id(d)] = n
+    groups: dict[str, list] = {}
+    for n in items:
+        groups.setdefault(root(n), []).append(n)
+    if len(groups) < 2:
+        return None
+    # longest first, each to the lighter child
+    bins = [[[], 0.0], [[], 0.0]]
+    for g in sorted(groups.values(), key=lambda g: -cost(g)):
+        b = min(bins, key=lambda b: b[1])
+        b[0].extend(g)
+        b[1] += cost(g)
+    return [b[0] for b in bins]
+
+
+def start(case) -> None:
+    """Start the children compiling what ``case`` needs and the cache lacks (returns at
+    once; :func:`wait` joins them). Does nothing on a warm cache, when turned off, on one
+    CPU, or where the cache directory or a lock cannot be used."""
+    if os.environ.get(ENV, "1") == "0" or _pending or (os.cpu_count() or 1) < 2:
+        return
+    d = os.environ.get("NUMBA_CACHE_DIR") or ""
+    try:
+        import fcntl
+        if not d or os.environ.get("NUMBA_DISABLE_JIT", "0") != "0":
+            return
+        os.makedirs(d, exist_ok=True)
+        fd = os.open(os.path.join(d, ".pfscreen-compile.lock"), os.O_CREAT | os.O_RDWR | os.O_CLOEXEC, 0o644)
+    except (OSError, ImportError):
+        return
+    try:
+        # one parent compiles at a time: another one started on the same cold cache waits
+        # here, then finds the kernels cached
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        plan = _plan(case)
+    except Exception:  # noqa: BLE001 - only a speed-up
+        plan = None
+    if plan is None:
+        os.close(fd)
+        return
+    import pfscreen
+    root = os.path.dirname(os.path.dirname(os.path.abspath(pfscreen.__file__)))
+    env = dict(os.environ, **{ENV: "0"})
+    env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    procs = []
+    try:
+        for work in plan:
+            procs.append(subprocess.Popen([sys.executable, "-m", "pfscreen.engine.precompile", *work], env=env,
+                                          stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                          stderr=subprocess.DEVNULL, close_fds=True))
+    except OSError:
+        pass
+    _pending.extend([(p, None) for p in procs])
+    _pending.append((None, fd))
+
+
+def wait() -> None:
+    """Join the children started by :func:`start` (before the parent loads a kernel: it
+    must not compile one a child is compiling)."""
+    if not _pending:
+        return
+    deadline = time.monotonic() + _CHILD_TIMEOUT_S
+    items = list(_pending)
+    _pending.clear()
+    for p, fd in items:
+        if p is not None:
+            try:
+                p.wait(max(1.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        if fd is not None:
+            os.close(fd)                 # releases the lock
+
+
+_WARMUP_CASE = """name: engine-warmup
+system: {base_mva: 100, frequency_hz: 60}
+buses:
+  - {id: 1, base_kv: 20}
+  - {id: 2, base_kv: 230}
+branches:
+  - {name: 1-2, from: 1, to: 2, x: 0.2}
+generators:
+  - {name: G1, bus: 1, type: pv, v_set: 1.0, p_mw: 50, x_source: 0.3, machine: {model: GENCLS, H: 3.5, D: 0}}
+  - {name: G2, bus: 2, type: slack, v_set: 1.0, x_source: 0.3, machine: {model: GENCLS, H: 0, D: 0}}
+"""
+
+
+def _child(work: list[str]) -> None:
+    import warnings
+    from numba.core.errors import NumbaExperimentalFeatureWarning
+    warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)
+    from pfscreen.engine.system import _kernel
+    from pfscreen.models import registry
+    log = os.environ.get("PFSCREEN_PRECOMPILE_LOG")      # scripts/bench_kernels.py: CPU s per item
+    for name in work:
+        t0 = time.process_time()
+        if name == "engine":
+            from pfscreen.io.cases import parse_case_text
+            from pfscreen.studies.simulate import Fault, Simulator
+            case = parse_case_text(_WARMUP_CASE)
+            Simulator(case).run(Fault(2, 0.01), t_end=case.fault_time + 0.03, keep=True)
+        else:
+            _kernel(registry.family(name))
+        if log:
+            with open(log, "a") as f:
+                f.write(f"{os.getpid()} {name} {time.process_time() - t0:.2f} {time.process_time():.2f}\n")
+
+
+if __name__ == "__main__":
+    _child(sys.argv[1:])
