@@ -499,7 +499,8 @@ def limit_problems(value, lo, hi, what, name):
 def st_chain_row(Jx, Ju, k, row, g, dv, a, col, b, ns):
     """Equation ``row`` = h(v, x_col): its gradient a·∇v + b·e_col (∇v = dv over the
     columns) is built in g and written; g is returned for further use."""
-    g[:] = dv * a
+    for j in range(g.shape[0]):         # (a loop: slice assignment costs seconds of compilation)
+        g[j] = dv[j] * a
     g[col] += b
     st_put_row(Jx, Ju, k, row, g, ns)
     return g

@@ -99,7 +99,8 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
                 dvi[C_DV] = ins
                 dvi[C_IFD] = ins * dvf_ds * dilr
                 st_chain_row(Jx, Ju, k, 1, g, dvi, df1_dv, C_L1, df1_dx, 5)
-                dw1[:] = dvi * dw1_dv
+                for j in range(9):       # (a loop: slice assignment costs seconds of compilation)
+                    dw1[j] = dvi[j] * dw1_dv
                 dw1[C_L1] += dw1_dx
                 st_chain_row(Jx, Ju, k, 2, g, dw1, df2_dv, C_L2, df2_dx, 5)
                 g = st_chain_row(Jx, Ju, k, 3, g, dw1, dfva_dw * dw2_dv, C_L2, dfva_dw * dw2_dx, 5)

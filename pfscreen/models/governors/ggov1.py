@@ -97,6 +97,7 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     ev = np.zeros((NV, NV))
     for j in range(NV):
         ev[j, j] = 1.0
+    rows = np.zeros((NS, NV))
     for k in range(x.shape[1]):
         trate = p[TRATE, k]
         ratio = p[MBASE, k] / trate if trate > 0.0 else 1.0
@@ -217,58 +218,60 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
             zc[9, k] = band_zc(arate, p[RCLOSE, k], p[ROPEN, k]) if tact > 0.0 else 1.0
 
         if jac:
-            # gradients over (states 0..11, OMEGA, PE, DPREF)
-            g_dw = ev[12]
-            g_err = ev[7] - g_dw + (csel * ratio) * ev[14]
-            if jfb >= 0:
-                g_err = g_err - R_ * ev[jfb]
-            g_e2 = s2 * g_err
-            g_fsrn = kp * g_e2 + ev[2] + kdt * (g_e2 - ev[1])
-            g_fsrt = np.zeros(NV)
-            if fsrt_raw < 1.0:
-                g_fsrt = (-kpl) * ev[5] + ev[6] if kpl != 0.0 else ev[6].copy()
-            if sel == 0:
-                g_lv = g_fsrn
-            elif sel == 1:
-                g_lv = g_fsrt
-            else:
-                g_lv = ev[11] - (p[KA, k] * DELT / p[TA, k]) * (g_dw - ev[8])
-            g_fsr = sv * g_lv
-            g_wf = ((1.0 + dw) * ev[3] + xact * g_dw) if fl else ev[3].copy()
-            g_ut = kturb * g_wf
-            g_pd = (2.0 * ev[10] - g_ut) if teng > 0.0 else ev[10].copy()
-            g_ll = ev[4] + rtb * (g_pd - ev[4])
-            if dm < 0.0:
-                g_wt = spd * g_wf + wf * dm * (1.0 + dw) ** (dm - 1.0) * g_dw
-            else:
-                g_wt = g_wf
-            g_lt = ev[9] + rts * (g_wt - ev[9])
-            rows = np.zeros((NS, NV))
-            rows[0] = i0 * (ratio * ev[13] - ev[0])
-            rows[1] = i1 * (g_e2 - ev[1])
-            rows[2] = (p[KIGOV, k] / kp) * (g_fsr - ev[2]) if kp != 0.0 else p[KIGOV, k] * g_e2
-            if tact > 0.0:
-                rows[3] = inside(arate, p[RCLOSE, k], p[ROPEN, k]) / tact * (g_fsr - ev[3])
-            else:
-                rows[3] = g_fsr - ev[3]
-            rows[4] = i4 * (g_pd - ev[4])
-            rows[5] = i5 * (g_lt - ev[5])
-            if kpl != 0.0:
-                rows[6] = (p[KILOAD, k] / kpl) * (g_fsr - ev[6])
-            else:
-                rows[6] = (free6 * p[KILOAD, k] * -1.0) * ev[5]
-            rows[7] = (free7 * p[KIMW, k]) * (ratio * ev[14] - ev[0])
-            rows[8] = inv_t(p[TA, k]) * (g_dw - ev[8])
-            rows[9] = i9 * (g_wt - ev[9])
-            rows[10] = ((2.0 / teng) if teng > 0.0 else 1.0) * (g_ut - ev[10])
-            rows[11] = (g_fsr - ev[11]) / DELT
+            # gradients over (states 0..11, OMEGA, PE, DPREF), one column j at a time (scalar
+            # loops instead of array expressions: the same numbers, a fraction of the compile
+            # time); ev[r, j] is the gradient of state/input r
+            c_acc = p[KA, k] * DELT / p[TA, k] if sel == 2 else 0.0
+            c_wt = wf * dm * (1.0 + dw) ** (dm - 1.0) if dm < 0.0 else 0.0
+            c2 = p[KIGOV, k] / kp if kp != 0.0 else 0.0
+            c3 = inside(arate, p[RCLOSE, k], p[ROPEN, k]) / tact if tact > 0.0 else 1.0
+            c6 = p[KILOAD, k] / kpl if kpl != 0.0 else free6 * p[KILOAD, k] * -1.0
+            c7 = free7 * p[KIMW, k]
+            c8 = inv_t(p[TA, k])
+            c10 = (2.0 / teng) if teng > 0.0 else 1.0
+            for j in range(NV):
+                g_dw = ev[12, j]
+                g_err = ev[7, j] - g_dw + (csel * ratio) * ev[14, j]
+                if jfb >= 0:
+                    g_err = g_err - R_ * ev[jfb, j]
+                g_e2 = s2 * g_err
+                g_fsrn = kp * g_e2 + ev[2, j] + kdt * (g_e2 - ev[1, j])
+                g_fsrt = 0.0
+                if fsrt_raw < 1.0:
+                    g_fsrt = (-kpl) * ev[5, j] + ev[6, j] if kpl != 0.0 else ev[6, j]
+                if sel == 0:
+                    g_lv = g_fsrn
+                elif sel == 1:
+                    g_lv = g_fsrt
+                else:
+                    g_lv = ev[11, j] - c_acc * (g_dw - ev[8, j])
+                g_fsr = sv * g_lv
+                g_wf = ((1.0 + dw) * ev[3, j] + xact * g_dw) if fl else ev[3, j]
+                g_ut = kturb * g_wf
+                g_pd = (2.0 * ev[10, j] - g_ut) if teng > 0.0 else ev[10, j]
+                g_ll = ev[4, j] + rtb * (g_pd - ev[4, j])
+                g_wt = spd * g_wf + c_wt * g_dw if dm < 0.0 else g_wf
+                g_lt = ev[9, j] + rts * (g_wt - ev[9, j])
+                rows[0, j] = i0 * (ratio * ev[13, j] - ev[0, j])
+                rows[1, j] = i1 * (g_e2 - ev[1, j])
+                rows[2, j] = c2 * (g_fsr - ev[2, j]) if kp != 0.0 else p[KIGOV, k] * g_e2
+                rows[3, j] = c3 * (g_fsr - ev[3, j]) if tact > 0.0 else g_fsr - ev[3, j]
+                rows[4, j] = i4 * (g_pd - ev[4, j])
+                rows[5, j] = i5 * (g_lt - ev[5, j])
+                rows[6, j] = c6 * (g_fsr - ev[6, j]) if kpl != 0.0 else c6 * ev[5, j]
+                rows[7, j] = c7 * (ratio * ev[14, j] - ev[0, j])
+                rows[8, j] = c8 * (g_dw - ev[8, j])
+                rows[9, j] = i9 * (g_wt - ev[9, j])
+                rows[10, j] = c10 * (g_ut - ev[10, j])
+                rows[11, j] = (g_fsr - ev[11, j]) / DELT
+                if flags & Y:
+                    g_pm = (g_ll - dmp * g_dw) / ratio
+                    if j < NS:
+                        Yx[k, 0, j] = g_pm
+                    elif j == NS:
+                        Yu[k, 0, 0] = g_pm
             if flags & F:
                 scatter(k, rows, NS, NI, Jx, Ju)
-            if flags & Y:
-                g_pm = (g_ll - dmp * g_dw) / ratio
-                for j in range(NS):
-                    Yx[k, 0, j] = g_pm[j]
-                Yu[k, 0, 0] = g_pm[NS]
 
 
 def initialize(p, sig):
