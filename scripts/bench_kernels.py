@@ -1,10 +1,28 @@
 """Compiled loops for the engine profile of ``scripts/bench.py``: each engine piece called
 n times from compiled code, so that its cost is measured without the Python call
-overhead (what it costs inside ``integrator.advance``)."""
+overhead (what it costs inside ``integrator.advance``).
+
+Compile-time measurements (each in a fresh numba cache directory, CPU and wall seconds;
+the machine is shared, so CPU time is the figure to compare, repeated):
+
+    python scripts/bench_kernels.py compile [MODEL ...]     # each family's kernel, in turn
+    python scripts/bench_kernels.py cold -- simulate ieee11 --fault 4:0.1
+                                        # a first use of the pfscreen command, children included
+
+``compile`` compiles the families in one process, in registry order (a helper shared by
+several families is paid by the first); ``PFSCREEN_PARALLEL_COMPILE=0`` is set so that
+nothing is compiled by child processes. ``cold`` reports, from the children's log
+(``PFSCREEN_PRECOMPILE_LOG``), what each compile child did.
+"""
 
 from __future__ import annotations
 
+import os
+import sys
 import time
+
+if __name__ == "__main__":      # measure this tree's pfscreen, not an installed one
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import numpy as np
 from numba import njit
@@ -139,3 +157,99 @@ def _kernel_loop(m, kern, i, flags, p, x, u, f, y, zz, mode, a, b, c, d):
     k = kern[i]
     for _ in range(m):
         k(flags, p, x, u, f, y, zz, mode, a, b, c, d)
+
+
+# ---------------------------------------------------------------------------------
+# compile time (fresh numba cache directories)
+
+_COMPILE_CHILD = """
+import json, sys, time, warnings
+from numba import njit
+@njit
+def _first(x):
+    return x + 1
+_first(1)                     # numba's own start-up, not charged to the first family
+from numba.core.errors import NumbaExperimentalFeatureWarning
+warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)
+from pfscreen.engine.system import _kernel
+from pfscreen.models import registry
+out = {}
+for name in sys.argv[1:] or registry.names():
+    c0, w0 = time.process_time(), time.perf_counter()
+    _kernel(registry.family(name))
+    out[name] = [time.process_time() - c0, time.perf_counter() - w0]
+print(json.dumps(out))
+"""
+
+
+def _fresh_env(tmp):
+    import os
+    import pfscreen
+    root = os.path.dirname(os.path.dirname(os.path.abspath(pfscreen.__file__)))
+    return dict(os.environ, NUMBA_CACHE_DIR=tmp, PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]))
+
+
+def compile_times(names=()) -> dict:
+    """name -> (CPU s, wall s) of compiling each family kernel in a fresh cache."""
+    import json
+    import subprocess
+    import sys
+    import tempfile
+    with tempfile.TemporaryDirectory(prefix="pfscreen-numba-") as tmp:
+        env = dict(_fresh_env(tmp), PFSCREEN_PARALLEL_COMPILE="0")
+        r = subprocess.run([sys.executable, "-c", _COMPILE_CHILD, *names], env=env, capture_output=True, text=True,
+                           check=True)
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def cold_first_use(args) -> dict:
+    """Wall and CPU seconds (the command and its children) of ``pfscreen ARGS`` in a fresh
+    cache; ``children``: the compile children's log (pid, item, CPU s)."""
+    import os
+    import resource
+    import subprocess
+    import sys
+    import tempfile
+    with tempfile.TemporaryDirectory(prefix="pfscreen-numba-") as tmp:
+        log = os.path.join(tmp, "children.log")
+        env = dict(_fresh_env(tmp), PFSCREEN_PRECOMPILE_LOG=log)
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        w0 = time.perf_counter()
+        r = subprocess.run([sys.executable, "-c", "from _pfscreen_cli import main; main()", *args], env=env,
+                           capture_output=True, text=True)
+        wall = time.perf_counter() - w0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        children = open(log).read().split("\n") if os.path.exists(log) else []
+    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    return {"rc": r.returncode, "wall_s": wall, "cpu_s": cpu,
+            "children": [c.split()[:3] for c in children if c.strip()]}
+
+
+def main() -> int:
+    import argparse
+    import json
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="what", required=True)
+    c = sub.add_parser("compile", help="each family kernel's compile time")
+    c.add_argument("models", nargs="*")
+    c.add_argument("--json", action="store_true")
+    k = sub.add_parser("cold", help="a first use of the pfscreen command")
+    k.add_argument("args", nargs=argparse.REMAINDER)
+    a = ap.parse_args()
+    if a.what == "compile":
+        out = compile_times(a.models)
+        if a.json:
+            print(json.dumps(out))
+        else:
+            for name, (cpu, wall) in out.items():
+                print(f"{name:10s} {cpu:6.2f} s CPU {wall:6.2f} s wall")
+            print(f"{'total':10s} {sum(v[0] for v in out.values()):6.2f} s CPU")
+        return 0
+    args = a.args[1:] if a.args[:1] == ["--"] else a.args
+    out = cold_first_use(args)
+    print(json.dumps(out))
+    return out["rc"]
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -23,7 +23,9 @@ import sys
 import time
 
 ENV = "PFSCREEN_PARALLEL_COMPILE"
-MIN_WORK_S = 4.0          # below this much estimated compilation, two process starts do not pay
+MIN_SPLIT_S = 4.0         # the lighter child's estimated work (CPU s) below which children do not pay:
+                          # each costs ~1 s to start, the engine is no faster in one, and a cold
+                          # ieee11 (engine ~18 s, its families ~2 s) measured 2-3 s slower split
 ENGINE_S = 18.0           # the engine's compile time, CPU s, in the units of _cost
 _CHILD_TIMEOUT_S = 600.0
 
@@ -112,8 +114,7 @@ def _case_families(case) -> dict:
 
 def _plan(case):
     """Two lists of work items (family names, "engine") for the children, or None when
-    the cache holds what the case needs or too little is missing to pay for two process
-    starts."""
+    the cache holds what the case needs or a split would not pay (MIN_SPLIT_S)."""
     from pfscreen.models import registry
     from pfscreen.models.base import KERNEL_SIG
     items = {}          # name -> (resources, kernel or None for the engine)
@@ -130,7 +131,7 @@ def _plan(case):
     def cost(names):
         return (ENGINE_S if "engine" in names else 0.0) + \
             _cost([items[n][1] for n in names if items[n][1] is not None])
-    if not items or cost(list(items)) < MIN_WORK_S:
+    if not items:
         return None
     # compile groups: items sharing a compiled function (union-find on the resources)
     parent = {n: n for n in items}
@@ -157,14 +158,24 @@ def _plan(case):
         b = min(bins, key=lambda b: b[1])
         b[0].extend(g)
         b[1] += cost(g)
+    if min(b[1] for b in bins) < MIN_SPLIT_S:
+        return None
     return [b[0] for b in bins]
+
+
+def _cpus() -> int:
+    """CPUs this process may run on (a batch job's allocation, not the node's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
 
 
 def start(case) -> None:
     """Start the children compiling what ``case`` needs and the cache lacks (returns at
     once; :func:`wait` joins them). Does nothing on a warm cache, when turned off, on one
     CPU, or where the cache directory or a lock cannot be used."""
-    if os.environ.get(ENV, "1") == "0" or _pending or (os.cpu_count() or 1) < 2:
+    if os.environ.get(ENV, "1") == "0" or _pending or _cpus() < 2:
         return
     d = os.environ.get("NUMBA_CACHE_DIR") or ""
     try:
@@ -199,6 +210,15 @@ def start(case) -> None:
         pass
     _pending.extend([(p, None) for p in procs])
     _pending.append((None, fd))
+
+
+def cancel() -> None:
+    """Stop the children (the case failed before using a kernel: report it now rather
+    than after their compilation; numba writes its cache files whole, by rename)."""
+    for p, _ in _pending:
+        if p is not None and p.poll() is None:
+            p.kill()
+    wait()
 
 
 def wait() -> None:

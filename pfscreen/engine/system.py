@@ -119,6 +119,13 @@ class System:
         self.case = case
         from pfscreen.engine import precompile
         precompile.start(case)      # on a cold cache: children compile while the power flow runs
+        try:
+            self._build(case, pf)
+        except BaseException:
+            precompile.cancel()
+            raise
+
+    def _build(self, case, pf):
         self.pf = pf if pf is not None else _powerflow()(case)
         self.nb = nb = len(case.buses)
         self.bidx = bidx = case.bus_index()
