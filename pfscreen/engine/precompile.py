@@ -10,7 +10,7 @@ in the same child, since two processes must never compile (and write the cache i
 the same function at once. The engine is warmed by a two-bus GENCLS case (the engine's
 compiled functions are typed by the case's array types, not by its models).
 
-"Cold" is read from numba's cache index files (``_missing``). A wrong guess only costs
+"Cold" is read from numba's cache index files (``_cached``). A wrong guess only costs
 time: a kernel thought cached is compiled by the parent as before, one thought missing is
 loaded by a child. ``PFSCREEN_PARALLEL_COMPILE=0`` turns this off (children run with it).
 """
@@ -178,17 +178,23 @@ def start(case) -> None:
     if os.environ.get(ENV, "1") == "0" or _pending or _cpus() < 2:
         return
     d = os.environ.get("NUMBA_CACHE_DIR") or ""
+    if not d or os.environ.get("NUMBA_DISABLE_JIT", "0") != "0":
+        return
+    try:
+        plan = _plan(case)              # warm: a few index files read, no lock taken
+    except Exception:  # noqa: BLE001 - only a speed-up
+        plan = None
+    if plan is None:
+        return
     try:
         import fcntl
-        if not d or os.environ.get("NUMBA_DISABLE_JIT", "0") != "0":
-            return
         os.makedirs(d, exist_ok=True)
         fd = os.open(os.path.join(d, ".pfscreen-compile.lock"), os.O_CREAT | os.O_RDWR | os.O_CLOEXEC, 0o644)
     except (OSError, ImportError):
         return
     try:
         # one parent compiles at a time: another one started on the same cold cache waits
-        # here, then finds the kernels cached
+        # here, then finds (most of) the kernels cached
         fcntl.flock(fd, fcntl.LOCK_EX)
         plan = _plan(case)
     except Exception:  # noqa: BLE001 - only a speed-up
