@@ -58,39 +58,66 @@ def g_new(nr, nc):
     return G
 
 
+# The row operations are compiled once (not inlined: 25 inlined loops per kernel cost
+# ~1 s of its compilation); the inlined shims make the row numbers typed (int(), not
+# literals, which would compile a copy per call site). Jacobian path only: no run-time cost.
+
+@njit(cache=True)
+def _g_fill(G, r, c):
+    for j in range(G.shape[1]):
+        G[r, j] = 0.0
+    if c >= 0:
+        G[r, c] = 1.0
+
+
+@njit(cache=True)
+def _g_lin(G, r, a, i, b, l, c, m):
+    """Row r = a·row i (+ b·row l if l >= 0) (+ c·row m if m >= 0), in that order."""
+    for j in range(G.shape[1]):
+        if m >= 0:
+            G[r, j] = a * G[i, j] + b * G[l, j] + c * G[m, j]
+        elif l >= 0:
+            G[r, j] = a * G[i, j] + b * G[l, j]
+        else:
+            G[r, j] = a * G[i, j]
+
+
+@njit(cache=True)
+def _g_store(G, r, k, s, Ax, Au):
+    ns = Ax.shape[2]
+    for j in range(ns):
+        Ax[k, s, j] = G[r, j]
+    for j in range(Au.shape[2]):
+        Au[k, s, j] = G[r, ns + j]
+
+
 @njit(inline="always", cache=True)
 def g_seed(G, r, c):
     """Row r = unit vector on column c."""
-    for j in range(G.shape[1]):
-        G[r, j] = 0.0
-    G[r, c] = 1.0
+    _g_fill(G, int(r), int(c))
 
 
 @njit(inline="always", cache=True)
 def g_zero(G, r):
-    for j in range(G.shape[1]):
-        G[r, j] = 0.0
+    _g_fill(G, int(r), int(-1))
 
 
 @njit(inline="always", cache=True)
 def g_lin1(G, r, a, i):
     """Row r = a·row i."""
-    for j in range(G.shape[1]):
-        G[r, j] = a * G[i, j]
+    _g_lin(G, int(r), float(a), int(i), 0.0, int(-1), 0.0, int(-1))
 
 
 @njit(inline="always", cache=True)
 def g_lin2(G, r, a, i, b, l):
     """Row r = a·row i + b·row l."""
-    for j in range(G.shape[1]):
-        G[r, j] = a * G[i, j] + b * G[l, j]
+    _g_lin(G, int(r), float(a), int(i), float(b), int(l), 0.0, int(-1))
 
 
 @njit(inline="always", cache=True)
 def g_lin3(G, r, a, i, b, l, c, m):
     """Row r = a·row i + b·row l + c·row m."""
-    for j in range(G.shape[1]):
-        G[r, j] = a * G[i, j] + b * G[l, j] + c * G[m, j]
+    _g_lin(G, int(r), float(a), int(i), float(b), int(l), float(c), int(m))
 
 
 @njit(inline="always", cache=True)
@@ -110,21 +137,13 @@ def g_lag(G, r, t, i, s):
 @njit(inline="always", cache=True)
 def g_store(G, r, k, s, Jx, Ju):
     """Write row r of G as the partials of f[s] of device k (Jx then Ju)."""
-    ns = Jx.shape[1]
-    for j in range(ns):
-        Jx[k, s, j] = G[r, j]
-    for j in range(Ju.shape[2]):
-        Ju[k, s, j] = G[r, ns + j]
+    _g_store(G, int(r), int(k), int(s), Jx, Ju)
 
 
 @njit(inline="always", cache=True)
 def g_store_y(G, r, k, o, Yx, Yu):
     """Write row r of G as the partials of output o of device k."""
-    ns = Yx.shape[2]
-    for j in range(ns):
-        Yx[k, o, j] = G[r, j]
-    for j in range(Yu.shape[2]):
-        Yu[k, o, j] = G[r, ns + j]
+    _g_store(G, int(r), int(k), int(o), Yx, Yu)
 
 
 # ---------------------------------------------------------------- nonlinear pieces
