@@ -189,6 +189,8 @@ def start(case) -> None:
     try:
         import fcntl
         os.makedirs(d, exist_ok=True)
+        if not os.access(d, os.W_OK):          # children could not save what they compile
+            return
         fd = os.open(os.path.join(d, ".pfscreen-compile.lock"), os.O_CREAT | os.O_RDWR | os.O_CLOEXEC, 0o644)
     except (OSError, ImportError):
         return
