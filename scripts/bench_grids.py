@@ -49,6 +49,16 @@ ACTIVSG = ("activsg2000/ACTIVSg2000.RAW", "activsg2000/ACTIVSg2000_dynamics.dyr"
 
 
 def _rss_mb() -> float:
+    """Peak resident memory of this process, MB: the address space's high-water mark
+    (VmHWM). Not ru_maxrss: Linux carries that across fork and exec, so a child started
+    by a large parent (bench.py after its ACTIVSg2000 sections) reports the parent's."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
     import resource
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 

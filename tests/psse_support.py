@@ -3,30 +3,14 @@ families so the DYR tests do not depend on which PSS/E models pfscreen has."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from pfscreen.models import base
+from tests.shared_data import SHARED
 
-
-def shared_dir() -> Path | None:
-    """``$PFSCREEN_SHARED``, else the first ``shared/`` beside a parent of this file
-    (the repo's sibling in CI, /work/shared from a worktree), else ``/work/shared``."""
-    env = os.environ.get("PFSCREEN_SHARED")
-    if env:
-        return Path(env) if Path(env).is_dir() else None
-    for parent in Path(__file__).resolve().parents:
-        cand = parent / "shared"
-        if (cand / "cases" / "psse").is_dir():
-            return cand
-    cand = Path("/work/shared")
-    return cand if (cand / "cases" / "psse").is_dir() else None
-
-
-SHARED = shared_dir()
 PSSE = SHARED / "cases" / "psse" if SHARED else None
 DATA = Path(__file__).parent / "data" / "psse"
 EDGE = DATA / "raw-edge-cases"

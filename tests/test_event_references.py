@@ -28,6 +28,7 @@ from pfscreen.io.yamlio import read_yaml
 from pfscreen.studies.simulate import Simulator
 from tests.conftest import interp_across_events
 from tests.psse_support import SHARED, shared_case
+from tests.shared_data import PSSE_REFERENCE
 
 REF = SHARED / "reference" if SHARED else None
 
@@ -132,10 +133,8 @@ def test_andes_generator_trip(name, dip_rel):
 
 
 def _psse_ref(folder, raw, dyr, csv):
-    if REF is None or not (REF / "psse" / "cases" / folder).is_dir():
-        pytest.skip("shared/reference/psse not found (set PFSCREEN_SHARED)")
     from pfscreen.io.psse import read_psse
-    d = REF / "psse" / "cases" / folder
+    d = PSSE_REFERENCE / folder
     case, _ = read_psse(d / raw, d / dyr, load_model="z")
     return case, np.loadtxt(d / csv, delimiter=",")
 

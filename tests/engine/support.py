@@ -4,34 +4,19 @@ residual (``kernels.evaluate``)."""
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from pfscreen.engine.kernels import build_and_factor, evaluate, newton_solve
 from pfscreen.models.base import JAC, SIG, UPDATE
-
-REPO = Path(__file__).resolve().parents[2]
-
-
-def shared_dir() -> Path | None:
-    """``$PFSCREEN_SHARED``, else ``<repo>/../shared``, else ``/work/shared``: the first
-    that holds ``cases/psse``."""
-    env = os.environ.get("PFSCREEN_SHARED")
-    cands = [Path(env)] if env else []
-    cands += [REPO.parent / "shared", Path("/work/shared")]
-    for c in cands:
-        if (c / "cases" / "psse").is_dir():
-            return c
-    return None
+from tests.shared_data import SHARED
 
 
 def psse_case(raw: str, dyr: str, **kw):
     """A PSS/E case from shared/cases/psse (``unsupported="drop"``), or skip."""
     from pfscreen.io.psse import read_psse
-    sh = shared_dir()
+    sh = SHARED
     if sh is None:
         pytest.skip("shared/cases/psse not found (set PFSCREEN_SHARED)")
     base = sh / "cases" / "psse"

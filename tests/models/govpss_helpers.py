@@ -14,9 +14,10 @@ import numpy as np
 from pfscreen.models import registry
 from pfscreen.models.base import F, Y
 from pfscreen.models.testing import Kernel
+from tests.shared_data import PSSE_CASES, PSSE_REFERENCE
 
-CASES = Path("/work/shared/cases/psse")
-REFERENCE = Path("/work/shared/reference/psse/cases")
+CASES = PSSE_CASES
+REFERENCE = PSSE_REFERENCE
 
 
 def dyr_files():

@@ -15,10 +15,10 @@ from scipy.integrate import solve_ivp
 
 from pfscreen.models import registry, testing
 from pfscreen.models.base import F, Y
+from tests.shared_data import PSSE_CASES, PSSE_REFERENCE
 
-SHARED = Path("/work/shared")
-CASES = SHARED / "cases" / "psse"
-REFERENCE = SHARED / "reference" / "psse" / "cases"
+CASES = PSSE_CASES
+REFERENCE = PSSE_REFERENCE
 
 
 def dyr_records(path, model=None):

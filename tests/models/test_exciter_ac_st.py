@@ -21,21 +21,10 @@ from scipy.integrate import solve_ivp
 from pfscreen.models import registry, testing
 from pfscreen.models.base import F, JAC, Y, InitError
 from pfscreen.models.exciters import _ac_common as acc
+from tests.shared_data import PSSE_CASES, PSSE_REFERENCE, need
 
-
-
-def _shared() -> Path:
-    """The workplace's shared/: beside the checkout (as CI lays it out), else /work/shared."""
-    here = Path(__file__).resolve()
-    for cand in (*(q / "shared" for q in here.parents[2:5]), Path("/work/shared")):
-        if (cand / "cases" / "psse").is_dir():
-            return cand
-    return Path("/work/shared")
-
-
-SHARED = _shared()
-CASES = SHARED / "cases" / "psse"
-REF = SHARED / "reference" / "psse" / "cases"
+CASES = PSSE_CASES
+REF = PSSE_REFERENCE
 ACTIVSG = CASES / "activsg2000" / "ACTIVSg2000_dynamics.dyr"
 SOURCES = {
     "ESST3A": [CASES / "ieee14" / "ieee14.dyr"],
@@ -64,6 +53,8 @@ def dyr_records(path: Path, model: str) -> list[list[float]]:
 
 def records(model: str) -> list[dict]:
     fam = registry.family(model)
+    if not any(p.exists() for p in SOURCES[model]):
+        need(*SOURCES[model])
     vals = [v for path in SOURCES[model] if path.exists() for v in dyr_records(path, model)]
     return [dict(zip(fam.param_names, v)) for v in vals[:MAX_RECORDS]]
 
@@ -115,6 +106,8 @@ def one(model, rec, op=OPS[0], **sig_over):
 def test_registry_and_record_length(model):
     fam = registry.family(model)
     assert fam is not None and fam.role == "exciter" and fam.name == model
+    if not any(p.exists() for p in SOURCES[model]):
+        need(*SOURCES[model])
     vals = [v for path in SOURCES[model] if path.exists() for v in dyr_records(path, model)]
     assert vals, model
     assert {len(v) for v in vals} == {len(fam.params)}

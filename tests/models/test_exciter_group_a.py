@@ -18,21 +18,10 @@ import pytest
 from pfscreen.models import registry, testing
 from pfscreen.models.base import F, JAC, Y, InitError
 from pfscreen.models.exciters._dc_common import dc_sat_coefficients, dc_sat_value
+from tests.shared_data import PSSE_CASES, PSSE_REFERENCE
 
-
-
-def _shared() -> Path:
-    """shared/ of the workplace: beside the checkout (CI), or /work/shared."""
-    here = Path(__file__).resolve()
-    for cand in [*(q / "shared" for q in here.parents[2:5]), Path("/work/shared")]:
-        if (cand / "cases" / "psse").is_dir():
-            return cand
-    return Path("/work/shared")
-
-
-SHARED = _shared()
-CASES = SHARED / "cases" / "psse"
-REF = SHARED / "reference" / "psse" / "cases"
+CASES = PSSE_CASES
+REF = PSSE_REFERENCE
 
 GROUP = ("SEXS", "SCRX", "IEEET1", "IEEEX1", "EXDC2", "ESDC1A", "ESDC2A", "EXST1", "ESST1A")
 

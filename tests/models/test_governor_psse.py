@@ -13,6 +13,7 @@ import pytest
 from pfscreen.models import registry
 from pfscreen.models.base import InitError
 from tests.models.govpss_helpers import (kernel, real_records, record, simulate, transfer, worst_jacobian)
+from tests.shared_data import requires_shared
 
 EQ_TOL, JAC_TOL = 1e-10, 1e-6
 S_POINTS = (0.05j, 0.4j, 1.0 + 2.0j, 7.0j)
@@ -44,6 +45,7 @@ def test_parameter_count_matches_records(model, n):
 TGOV1_REF = [0.05, 0.2, 1.2, 0.1, 0.3, 0.8, 0.0]     # the PSS/E TGOV1 reference record
 
 
+@requires_shared
 def test_tgov1_records():
     recs = [record("TGOV1", v) for _, _, v in real_records("TGOV1")]
     pm0 = np.array([0.5 * (r["VMAX"] + r["VMIN"]) if r["VMAX"] < 5 else 0.8 for r in recs])

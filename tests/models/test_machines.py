@@ -13,6 +13,7 @@ from pfscreen.models.base import F, InitError, JAC, Y
 from pfscreen.models.blocks import quadratic_saturation, quadratic_saturation_coefficients
 from pfscreen.models.machines.common import EXPONENTIAL, QUADRATIC, saturation, saturation_coefficients
 from tests.models.machine_support import CASES, REFERENCE, dyr_records, omib, records, reference_csv, three_bus
+from tests.shared_data import requires_shared
 
 from pathlib import Path
 
@@ -80,6 +81,7 @@ def test_families_are_registered():
     assert len(fam("GENROU").params) == 14 and len(fam("GENSAL").params) == 12 and len(fam("GENCLS").params) == 2
 
 
+@requires_shared
 def test_real_records_have_the_model_length_and_pass_check():
     counts = {}
     for name in ("GENCLS", "GENROU", "GENSAL"):
@@ -96,6 +98,7 @@ def test_real_records_have_the_model_length_and_pass_check():
     assert counts["GENROU"] > 1300 and counts["GENSAL"] >= 26 and counts["GENCLS"] >= 5
 
 
+@requires_shared
 def test_kundur_records_read_as_the_textbook_machine():
     """Kundur's two-area machines (Power System Stability and Control, Example 12.6):
     T'do 8, T''do 0.03, T'qo 0.4, T''qo 0.05, Xd 1.8, Xq 1.7, X'd 0.3, X'q 0.55, X''d 0.25."""
@@ -109,6 +112,7 @@ def test_kundur_records_read_as_the_textbook_machine():
 
 # ------------------------------------------------------------------ equilibrium and partials
 
+@requires_shared
 @pytest.mark.parametrize("name", ("GENCLS",) + DETAILED)
 def test_equilibrium_and_jacobian_on_real_records(name):
     recs = real_records(name)
@@ -254,6 +258,7 @@ def observe(name, vals):
     return [obs[p] for p in f.param_names]
 
 
+@requires_shared
 @pytest.mark.parametrize("name,path", [
     ("GENROU", CASES / "ieee14" / "ieee14.dyr"), ("GENROU", CASES / "activsg2000" / "ACTIVSg2000_dynamics.dyr"),
     ("GENROU", REFERENCE / "GENROU" / "ThreeBus_GENROU.dyr"), ("GENSAL", CASES / "activsg2000" / "ACTIVSg2000_dynamics.dyr"),
@@ -444,6 +449,7 @@ def test_check_problems(name):
     assert f.validate(_rec(name, S10=0.0, S12=0.3)) == []
 
 
+@requires_shared
 def test_zsorce_must_match_xdpp():
     """PSS/E requires ZSORCE X = X''d; ieee14's RAW (written by ANDES) has 0.13 and 0.12
     against X''d 0.28 and 0.34 on four of five units: each is reported, naming both."""

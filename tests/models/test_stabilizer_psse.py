@@ -12,6 +12,7 @@ import pytest
 from pfscreen.models import registry
 from pfscreen.models.stabilizers.common import TF_MEAS
 from tests.models.govpss_helpers import kernel, real_records, record, simulate, transfer, worst_jacobian
+from tests.shared_data import requires_shared
 
 EQ_TOL, JAC_TOL = 1e-10, 1e-6
 S_POINTS = (0.05j, 0.7j, 1.0 + 3.0j, 12.0j)
@@ -53,6 +54,7 @@ INPUT_OF = {1: ("OMEGA", lambda s: 1.0), 3: ("PE", lambda s: 1.0), 4: ("PM", lam
             6: ("VT", lambda s: s / (1 + s * TF_MEAS))}
 
 
+@requires_shared
 def test_ieeest_records():
     recs = [record("IEEEST", v) for _, _, v in real_records("IEEEST")]
     assert len(recs) >= 4 and {r["ICS"] for r in recs} >= {1.0, 3.0}
@@ -159,6 +161,7 @@ ST2_A = dict(ICS1=1, IB1=0, ICS2=3, IB2=0, K1=10.0, K2=-0.5, T1=0.03, T2=0.2, T3
              T7=0.3, T8=0.05, T9=0.0, T10=0.1, LSMAX=0.1, LSMIN=-0.08, VCU=0.0, VCL=0.0)
 
 
+@requires_shared
 def test_st2cut_records():
     recs = [record("ST2CUT", v) for _, _, v in real_records("ST2CUT")]
     assert recs and recs[0]["ICS1"] == 1 and recs[0]["ICS2"] == 0

@@ -17,7 +17,6 @@
 from __future__ import annotations
 
 import dataclasses
-import os
 from pathlib import Path
 
 import numpy as np
@@ -33,22 +32,10 @@ from pfscreen.engine.system import System
 from pfscreen.errors import InputError
 from pfscreen.io.psse import read_psse
 from pfscreen.models.base import SIG, UPDATE
+from tests.shared_data import SHARED
 
 REPO = Path(__file__).resolve().parents[2]
 PSSE_REF = REPO / "tests" / "data" / "psse_reference"
-
-
-def shared_dir() -> Path | None:
-    env = os.environ.get("PFSCREEN_SHARED")
-    cands = [Path(env)] if env else []
-    cands += [REPO.parent / "shared", Path("/work/shared")]
-    for c in cands:
-        if (c / "cases" / "psse").is_dir():
-            return c
-    return None
-
-
-SHARED = shared_dir()
 
 
 def shared(rel: str) -> Path:
