@@ -447,13 +447,10 @@ N1_CASES = {
 
 
 def shared_dir():
-    """$PFSCREEN_SHARED, else <repo>/../shared, else /work/shared (None if none exists)."""
-    from pathlib import Path
-    repo = Path(__file__).resolve().parent.parent
-    for cand in (os.environ.get("PFSCREEN_SHARED"), repo.parent / "shared", "/work/shared"):
-        if cand and (Path(cand) / "cases" / "psse").is_dir():
-            return Path(cand)
-    return None
+    """The shared folder (bench_grids.shared_dir: one rule for every section)."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import bench_grids
+    return bench_grids.shared_dir()
 
 
 def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float) -> dict:
@@ -520,7 +517,6 @@ def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float) -> dict:
             f"{p}_failed": [f"{c.name}: {c.message}" for c in res.contingencies if c.status == "failed"][:5]}
 # the Dask executor against the local pool
 
-LARGE_CASE = "/work/shared/cases/psse/activsg2000"
 
 
 def _executor(case, kind: str, batch_size=None):
@@ -611,8 +607,11 @@ class _Rounds:
 
 def load_large_case():
     from pfscreen.io.psse import read_psse
-    raw = os.path.join(LARGE_CASE, "ACTIVSg2000.RAW")
-    dyr = os.path.join(LARGE_CASE, "ACTIVSg2000_dynamics.dyr")
+    shared = shared_dir()
+    if shared is None:
+        raise RuntimeError("shared/cases/psse not found (set PFSCREEN_SHARED)")
+    raw = os.path.join(shared, "cases", "psse", "activsg2000", "ACTIVSg2000.RAW")
+    dyr = os.path.join(shared, "cases", "psse", "activsg2000", "ACTIVSg2000_dynamics.dyr")
     case, _ = read_psse(raw, dyr, unsupported="drop")
     return case.with_init_limits("extend")
 

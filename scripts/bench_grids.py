@@ -63,7 +63,9 @@ def _rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _shared() -> Path | None:
+def shared_dir() -> Path | None:
+    """$PFSCREEN_SHARED, else <repo>/../shared, else /work/shared: the first holding
+    cases/psse (None if none does). bench.py uses it too."""
     env = os.environ.get("PFSCREEN_SHARED")
     for c in ([Path(env)] if env else []) + [HERE.parent.parent / "shared", Path("/work/shared")]:
         if (c / "cases" / "psse").is_dir():
@@ -244,7 +246,7 @@ def child_activsg(repeats, profile) -> dict:
     base = _imports()
     from pfscreen.engine.events import Event
     from pfscreen.io.psse import read_psse
-    sh = _shared()
+    sh = shared_dir()
     if sh is None:
         raise RuntimeError("shared/cases/psse not found (set PFSCREEN_SHARED)")
     raw, dyr = (sh / "cases" / "psse" / p for p in ACTIVSG)
