@@ -32,7 +32,7 @@ a = A_xx⁻ᵀ (p - Cᵀ b).
 The step grid moves with λ too, and is differentiated (``_grid``): a step shortened to
 end on a located crossing has h = θ h_trial with θ = a/(a - b), the switching function at
 z_{k-1} and at the end of the (re-solved) trial step, so its adjoint adds ∂J/∂θ·∇a at
-z_{k-1} and a transposed solve for the trial step; the steps after it grow as 2 h_{k-1},
+z_{k-1} and a transposed solve for the trial step; the steps after it grow as GROWTH h_{k-1},
 a step ending on an event or t_end takes the rest of the segment, and the metric's
 quadrature weights move with the sample instants (∂J/∂t_k). The modes (limiter locks,
 which limit is hit in which step) and the event instants are held, at the forward run's
@@ -56,7 +56,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from pfscreen.engine.integrator import _copy
+from pfscreen.engine import unitlu
+from pfscreen.engine.integrator import GROWTH, _copy
 from pfscreen.engine.kernels import DPCOL, O_MODE, M_N, M_NM, _load_block, build_and_factor, evaluate
 from pfscreen.models.base import JAC, SIG, UPDATE
 from pfscreen.network.sparse import solve_transposed
@@ -70,7 +71,7 @@ def newton_solve_t(R, UN, LU, EL, nx):
     """Solve (Newton matrix)ᵀ μ = R in place, with the factors of build_and_factor."""
     (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg) = UN
     (lu, dinv, order, diag, nb_ptr, nb_bus, nb_low, nb_up, tr_ptr, tr, y_slot, u_slot) = LU
-    (Minv, Bm, Cm, Awork, Ainv_w, Wk, piv) = EL
+    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode) = EL
     ng = u_bus.shape[0]
     nb = order.shape[0]
     ry = R[nx:].reshape(nb, 2)
@@ -92,11 +93,9 @@ def newton_solve_t(R, UN, LU, EL, nx):
         b = u_bus[u]
         for c in range(ns):
             w[c] = R[x0 + c] - Cm[u, 0, c] * ry[b, 0] - Cm[u, 1, c] * ry[b, 1]
+        unitlu.solve_t(u, ns, w, Fu, perm, nbr, cnt, umode, vw)
         for r in range(ns):
-            acc = 0.0
-            for c in range(ns):
-                acc += Minv[u, c, r] * w[c]
-            R[x0 + r] = acc
+            R[x0 + r] = w[r]
 
 
 @njit(cache=True, error_model="numpy")
@@ -412,7 +411,7 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
     exactly zero). Z: (K+1, N) points, tt their instants (s), seg their topology index;
     dJw (K+1, ng) ∂J/∂OMEGA, dJv (K+1, nb) ∂J/∂|V|, dJt (K+1) ∂J/∂t_k (1/s).
     The step grid (``_grid``): hdep[k] how step k's candidate size depends on the past
-    (0 not, 1 = 2 h_{k-1}, 2 = t_stop - t_{k-1}), hfac[k] its halvings, loc[k] the row of
+    (0 not, 1 = GROWTH·h_{k-1}, 2 = t_stop - t_{k-1}), hfac[k] its halvings, loc[k] the row of
     the located crossing that shortened it (-1: none) in the L_* arrays: θ, the trial step
     (s), the switching function at both ends a, b, their gradients (∂a/∂z_{k-1}, ∂a/∂λ,
     ∂b/∂z_trial, ∂b/∂λ), the trial point z_trial and the located step's Newton solution
@@ -564,7 +563,7 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
                 zbuf[:] = L_zn[li]
                 evaluate(zbuf, F_k, f_jd, FAM, Xb, NET, MON, zc)
                 stats[1] += 1
-            hb = tb + _h_term(mu, F_k, F_p, UNa) + (2.0 * hc_carry if hdep_carry == 1 else 0.0)
+            hb = tb + _h_term(mu, F_k, F_p, UNa) + (GROWTH * hc_carry if hdep_carry == 1 else 0.0)
             htb = hb
             if li >= 0:
                 # h_k = θ h_trial, θ = a / (a - b): a at z_{k-1}, b at the trial step's end
@@ -706,7 +705,7 @@ LOC_TOL = 1e-4      # relative: a located step reproduced to this is explained (
 
 def _grid(system, traj, Z, opts, M, midx):
     """How each accepted step's size came about (the integrator's rules, ``advance``):
-    the nominal step, twice the previous one after a shortened step, the rest of the
+    the nominal step, GROWTH times the previous one after a shortened step, the rest of the
     segment (a step ending on an event or t_end), halvings after a failed Newton, a
     located crossing (h = θ h_trial with θ = a/(a-b) by linear interpolation of the
     switching function between z_{k-1} and the trial step's end). The trial steps are
@@ -729,6 +728,7 @@ def _grid(system, traj, Z, opts, M, midx):
     zc0, zc1 = np.empty(max(1, system.zc_n)), np.empty(max(1, system.zc_n))
     nstat = np.zeros(5, np.int64)
     UN, NET, MON, FAM = system.UN, system.NET, system.MON, system.FAM
+    located = system.zc_locate(opts)
     h_prev = None
     for k in range(1, K + 1):
         if sg[k] != sg[k - 1]:
@@ -740,7 +740,7 @@ def _grid(system, traj, Z, opts, M, midx):
         if h_prev is None:
             hc, dep = h_nom, 0
         else:
-            hc, dep = (2.0 * h_prev, 1) if 2.0 * h_prev < h_nom else (h_nom, 0)
+            hc, dep = (GROWTH * h_prev, 1) if GROWTH * h_prev < h_nom else (h_nom, 0)
         if t[k - 1] + hc > t_stop - 1e-9 * h_nom:
             hc, dep = t_stop - t[k - 1], 2
         h_prev = hk
@@ -769,7 +769,7 @@ def _grid(system, traj, Z, opts, M, midx):
                 break
             # the crossing that puts the step's end at hk
             a, b = a_all[:system.zc_n], zc1[:system.zc_n].copy()
-            sc = ((a > 0) & (b < 0)) | ((a < 0) & (b > 0))
+            sc = (((a > 0) & (b < 0)) | ((a < 0) & (b > 0))) & located
             best, err = -1, np.inf
             for q in np.flatnonzero(sc):
                 e = abs(a[q] / (a[q] - b[q]) * ht - hk)

@@ -14,7 +14,17 @@ history term and the discrete modes of the step (limiter locks), decided once pe
 Discrete changes inside a step (a limit reached or released, a load crossing its
 low-voltage threshold) are located: every family returns switching functions, and a
 step in which one changes sign is redone to end where the linear interpolation puts the
-crossing. Events (faults, switching, trips) are applied between calls to ``advance``:
+crossing. A family's *kinks* (``Family.kinks``: a windup clip or a min/max selector,
+evaluated pointwise at every Newton iterate, so the residual stays continuous and only
+its slope changes) may be stepped over instead (``Options.locate_kinks = False``): a
+kink inside a step costs that step one order of local error, O(h²), so the method stays
+second order globally, and each kink not located saves two to three factorizations
+(ACTIVSg2000's stabilizer clips are crossed hundreds of times per run: 2.3× fewer
+factorizations). The constant can be large where a stiff loop's slope changes by its
+gain: ieee14's bus fault moves 4.9e-3 rad from a fine-step reference instead of 4.4e-4,
+against 3.5e-3 instead of 3.1e-3 rad on an ACTIVSg2000 line fault; so locating stays the
+default. A mode switch (a non-windup limit, a cut-off) changes the residual
+discontinuously and is always located. Events (faults, switching, trips) are applied between calls to ``advance``:
 the algebraic jump is the same Newton iteration with h = 0 (states held), so both the
 pre- and post-event points are recorded at the same t.
 
@@ -39,6 +49,7 @@ from pfscreen.models.base import JAC, UPDATE
 
 ZC_TOL = 1e-9      # switching functions within this of zero at both ends of a step: no crossing
 CHATTER_STEPS, CHATTER_COUNT, MUTE_STEPS = 5, 3, 50   # located 3 times within 5 steps: muted for 50
+GROWTH = 4.0       # after a shortened step the next may be this much longer (engine/adjoint.py mirrors it)
 
 
 @dataclass
@@ -48,6 +59,7 @@ class Options:
     tol: float = 1e-8          # Newton: largest update (pu / rad)
     max_iter: int = 12         # Newton iterations per step attempt
     max_spread: float = np.pi  # loss-of-synchronism threshold on max δ - min δ within an island, rad
+    locate_kinks: bool = True  # False: step over the families' kinks (see the module doc)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -160,7 +172,7 @@ def _record(z, t, rec_t, rec_z, rec_idx, rec_s, sig_rows, sig, nrec):
 
 @njit(cache=True, error_model="numpy")
 def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter, max_spread,
-            rec_t, rec_z, rec_idx, rec_s, sig_rows, nrec, stats, ang_idx, island, n_island, zc_n, zc_hits):
+            rec_t, rec_z, rec_idx, rec_s, sig_rows, nrec, stats, ang_idx, island, n_island, zc_n, zc_hits, zc_loc):
     """Trapezoidal steps from t to t_stop, recording every accepted point. Returns
     (status, t, nrec): 0 reached t_stop, 1 loss of synchronism, 2 Newton failed,
     3 record buffer full (call again to continue)."""
@@ -220,8 +232,8 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
                         a, b = zc0[q], zc1[q]
                         # a sign change within round-off of zero is a quantity sitting on its
                         # boundary (a state at its limit), not a crossing to locate
-                        if zc_mute[q] > stats[0]:
-                            continue           # chattering: not located for a while
+                        if not zc_loc[q] or zc_mute[q] > stats[0]:
+                            continue           # a kink (not located), or chattering (not for a while)
                         if ((a > 0.0 and b < 0.0) or (a < 0.0 and b > 0.0)) and max(abs(a), abs(b)) > ZC_TOL:
                             th = a / (a - b)
                             if th < theta:
@@ -265,9 +277,11 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
             t = target
         stats[0] += 1
         # grow back gradually after a shortened step (a located crossing or a halving): right
-        # after a kink, short steps keep the local error of the stiff parts small (jumping
-        # straight back to h_nom doubled the field-voltage error on ieee14's bus fault)
-        h = min(h_nom, 2.0 * h_try)
+        # after a mode switch, short steps keep the local error of the stiff parts small
+        # (jumping straight back to h_nom doubled the field-voltage error on ieee14's bus
+        # fault; growing 4× at a time keeps every validation tolerance, at 25 % fewer
+        # factorizations than 2× on ACTIVSg2000's N-1 runs)
+        h = min(h_nom, GROWTH * h_try)
         # history term of the next step; re-decides the discrete modes (and clips)
         evaluate(z, F, f_upd, FAM, UN, NET, MON, zc0)
         _record(z, t, rec_t, rec_z, rec_idx, rec_s, sig_rows, sig, nrec)
@@ -302,7 +316,7 @@ def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n):
 @njit(cache=True, error_model="numpy")
 def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, T_island, T_nisl, t_end,
                  FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter, max_spread,
-                 rec_t, rec_z, rec_idx, rec_s, sig_rows, rec_seg, nrec, stats, ang_idx, zc_n, zc_hits):
+                 rec_t, rec_z, rec_idx, rec_s, sig_rows, rec_seg, nrec, stats, ang_idx, zc_n, zc_hits, zc_loc):
     """The whole run in one compiled call: steps from (t, topology segment ``seg``) to
     t_end through the event instants t_ev; after event k the topology is T_*[k + 1]
     (Y values, dead buses, loads, monitored-branch status and two-ports, unit status, reference offsets,
@@ -319,7 +333,7 @@ def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T
         t_stop = min(t_ev[seg] if seg < K else t_end, t_end)
         code, t, n2 = advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter, max_spread,
                               rec_t, rec_z, rec_idx, rec_s, sig_rows, nrec, stats, ang_idx, T_island[seg],
-                              T_nisl[seg], zc_n, zc_hits)
+                              T_nisl[seg], zc_n, zc_hits, zc_loc)
         for q in range(nrec, n2):
             rec_seg[q] = seg
         nrec = n2

@@ -13,7 +13,8 @@ then the ends of its monitored branches). The Newton matrix of the trapezoidal s
     [ A_xx  A_xy ] [Δx]   [R_x]        A_xx = M - c ∂f/∂x,  A_xy = -c ∂f/∂y   (c = h/2)
     [ A_yx  A_yy ] [Δy] = [R_y]        (M = 1 on differential rows, algebraic rows: ∂f)
 
-is block-diagonal in A_xx (one block per unit), so each unit is eliminated exactly:
+is block-diagonal in A_xx (one block per unit), so each unit is eliminated exactly (a
+sparse LU of its block, ``engine/unitlu.py``):
 the network sees S_u = ∂I_u/∂y - ∂I_u/∂x A_xx⁻¹ A_xy at its terminal bus, and the network
 matrix is factorized by the block LU of ``network/sparse.py``.
 
@@ -28,6 +29,7 @@ from numba import carray, njit, types
 from numba.extending import intrinsic
 from numba.typed import List
 
+from pfscreen.engine import unitlu
 from pfscreen.models.base import F, JAC, KERNEL_SIG, SIG, UPDATE, Y
 from pfscreen.network.sparse import factor, solve
 
@@ -334,55 +336,16 @@ def _load_block(vr, vi, sp, sq, ip, iq, vlow, blk):
 
 
 @njit(cache=True, error_model="numpy")
-def _invert(A, n, Ainv, work, piv):
-    """Explicit inverse of A[:n, :n] into Ainv by in-place Gauss-Jordan elimination with
-    partial pivoting (n³ flops); False if singular. ``work`` is unused scratch."""
-    for i in range(n):
-        for j in range(n):
-            Ainv[i, j] = A[i, j]
-    for k in range(n):
-        p = k
-        m = abs(Ainv[k, k])
-        for i in range(k + 1, n):
-            if abs(Ainv[i, k]) > m:
-                m = abs(Ainv[i, k])
-                p = i
-        if m == 0.0 or not np.isfinite(m):
-            return False
-        piv[k] = p
-        if p != k:
-            for j in range(n):
-                Ainv[k, j], Ainv[p, j] = Ainv[p, j], Ainv[k, j]
-        inv = 1.0 / Ainv[k, k]
-        Ainv[k, k] = 1.0
-        for j in range(n):
-            Ainv[k, j] *= inv
-        for i in range(n):
-            if i != k:
-                f = Ainv[i, k]
-                if f != 0.0:
-                    Ainv[i, k] = 0.0
-                    for j in range(n):
-                        Ainv[i, j] -= f * Ainv[k, j]
-    # the row swaps of A are column swaps of its inverse, undone in reverse order
-    for k in range(n - 1, -1, -1):
-        p = piv[k]
-        if p != k:
-            for i in range(n):
-                Ainv[i, k], Ainv[i, p] = Ainv[i, p], Ainv[i, k]
-    return True
-
-
-@njit(cache=True, error_model="numpy")
 def build_and_factor(cc, z, UN, NET, LU, EL):
     """Newton matrix at the point whose local Jacobians ``evaluate(JAC)`` just left in
     ``jloc``/``gsig``, with c = cc (h/2 for a trapezoidal step, 0 for an algebraic jump):
-    every unit eliminated (EL keeps A_xx⁻¹, B = A_xx⁻¹ A_xy, C = ∂I/∂x), the network
-    matrix assembled and factorized. False if a block is singular."""
+    every unit eliminated (EL keeps the sparse LU of A_xx (``engine/unitlu.py``),
+    B = A_xx⁻¹ A_xy, C = ∂I/∂x), the network matrix assembled and factorized. False if
+    a block is singular."""
     (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg) = UN
     (y_ptr, y_idx, y_val, dead, ld_ip, ld_iq, ld_sp, ld_sq, vlow, zc_pbus, zc_ibus) = NET
     (lu, dinv, order, diag, nb_ptr, nb_bus, nb_low, nb_up, tr_ptr, tr, y_slot, u_slot) = LU
-    (Minv, Bm, Cm, Awork, Ainv_w, Wk, piv) = EL
+    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode) = EL
     nb = dead.shape[0]
     nx = z.shape[0] - 2 * nb
     lu[:, :, :] = 0.0
@@ -419,22 +382,20 @@ def build_and_factor(cc, z, UN, NET, LU, EL):
                     Awork[r, c] = jloc[u, r, c]
                 else:
                     Awork[r, c] = (1.0 if r == c else 0.0) - cc * jloc[u, r, c]
-        if not _invert(Awork, ns, Ainv_w, Wk, piv):
+        if not unitlu.factor(u, ns, Awork, Fu, perm, ipos, pat, opat, nbr, cnt, usym, umode, piv):
             return False
-        for r in range(ns):
+        # B = A_xx⁻¹ A_xy, column by column
+        col = Wk[0]
+        for k in range(nl):
+            nz = False
             for c in range(ns):
-                Minv[u, r, c] = Ainv_w[r, c]
-        # B = A_xx⁻¹ A_xy
-        for r in range(ns):
-            for k in range(nl):
-                acc = 0.0
-                if alive:
-                    for c in range(ns):
-                        a = jloc[u, c, ns + k]
-                        if a != 0.0:
-                            coef = a if x_alg[x0 + c] else -cc * a
-                            acc += Ainv_w[r, c] * coef
-                Bm[u, r, k] = acc
+                a = jloc[u, c, ns + k] if alive else 0.0
+                col[c] = a if x_alg[x0 + c] else -cc * a
+                nz = nz or a != 0.0
+            if nz:
+                unitlu.solve(u, ns, col, Fu, perm, nbr, cnt, umode, vw)
+            for r in range(ns):
+                Bm[u, r, k] = col[r]
         kb = u_kb[u] if alive else 0.0
         for i in range(2):
             g = gsig[S_ITR + i, u]
@@ -462,17 +423,15 @@ def newton_solve(R, UN, LU, EL, nx):
     """Solve (Newton matrix) Δ = R in place for R = [R_x; R_y]."""
     (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg) = UN
     (lu, dinv, order, diag, nb_ptr, nb_bus, nb_low, nb_up, tr_ptr, tr, y_slot, u_slot) = LU
-    (Minv, Bm, Cm, Awork, Ainv_w, Wk, piv) = EL
+    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode) = EL
     ng = u_bus.shape[0]
     nb = order.shape[0]
     w = Wk[0]
     for u in range(ng):
         ns, x0 = u_ns[u], u_xs[u]
         for r in range(ns):
-            acc = 0.0
-            for c in range(ns):
-                acc += Minv[u, r, c] * R[x0 + c]
-            w[r] = acc
+            w[r] = R[x0 + r]
+        unitlu.solve(u, ns, w, Fu, perm, nbr, cnt, umode, vw)
         for r in range(ns):
             R[x0 + r] = w[r]
         b = u_bus[u]

@@ -98,7 +98,7 @@ def integrate(system, events: list, t_end: float, opts: Options | None = None, s
         code, t, seg, nrec = run_segments(z, t, seg, *T, t_end, system.FAM, system.UN, system.NET, system.MON,
                                           system.LU, system.EL, o.h, o.h_min, o.tol, o.max_iter, o.max_spread,
                                           rec_t, rec_z, rec_idx, rec_s, sig_rows, rec_seg, nrec, stats,
-                                          system.ang_idx, system.zc_n, zc_hits)
+                                          system.ang_idx, system.zc_n, zc_hits, system.zc_locate(o))
         if code != 3:
             break
         rec_t = np.concatenate([rec_t, np.empty_like(rec_t)])

@@ -459,10 +459,13 @@ class System:
 
     # ------------------------------------------------------------------------------
     def reset(self):
-        """Restore the initial topology and discrete modes."""
+        """Restore the initial topology and discrete modes, and forget the unit blocks'
+        sparsity patterns (each run orders them from its own Jacobians: engine/unitlu.py)."""
         self.topo = self.initial_topology()
         for inst in self.instances:
             inst.mode[:] = 0.0
+        self.EL[13][:] = 0
+        self.EL[10][:] = 0
         self.apply_topology()
 
     def initial_topology(self) -> Topology:
@@ -531,6 +534,13 @@ class System:
         names += [f"load V < v_low_p at bus {self.case.buses[b].key}" for b in self.zc_pbus]
         names += [f"load V < v_low_i at bus {self.case.buses[b].key}" for b in self.zc_ibus]
         self.zc_names = names
+        kink = np.zeros(self.zc_n, np.bool_)
+        for inst, o in zip(self.instances, zc_off):
+            n = len(inst.units)
+            for q in inst.family.kinks:
+                kink[o + q * n:o + (q + 1) * n] = True
+        self.zc_kink = kink
+        self._zc_loc = {True: np.ones(self.zc_n, np.bool_), False: ~kink}
         self.FAM = (kern, meta, fb, jb, ib, self.calls, np.array(zc_off, np.int64))
         L = int(max(self.u_ns + 2 * self.u_nbl))
         nsm = int(self.u_ns.max())
@@ -555,9 +565,18 @@ class System:
         self.dinv = np.zeros((nb, 2, 2))
         self.LU = (self.lu, self.dinv, s.order, s.diag, s.nb_ptr, s.nb_bus, s.nb_low, s.nb_up, s.tr_ptr, s.tr,
                    self.y_slot, self.u_slot)
-        self.EL = (np.zeros((ng, nsm, nsm)), np.zeros((ng, nsm, 2 * int(self.u_nbl.max()))), np.zeros((ng, 2, nsm)),
-                   np.zeros((nsm, nsm)), np.zeros((nsm, nsm)), np.zeros((max(nsm, 1), max(nsm, 1))),
-                   np.zeros(nsm, np.int64))
+        m = max(nsm, 1)
+        # per-unit elimination (kernels.build_and_factor, engine/unitlu.py): the LU of each
+        # unit's block, B, C, scratch, then the unit patterns (ordering, filled pattern)
+        self.EL = (np.zeros((ng, m, m)), np.zeros((ng, m, 2 * int(self.u_nbl.max()))), np.zeros((ng, 2, m)),
+                   np.zeros((m, m)), np.zeros(m), np.zeros((m, m)), np.zeros(m, np.int64),
+                   np.zeros((ng, m), np.int64), np.zeros((ng, m), np.int64), np.zeros((ng, m, m), np.uint8),
+                   np.zeros((ng, m, m), np.uint8), np.zeros((ng, m, m), np.int64), np.zeros((ng, m), np.int64),
+                   np.zeros(ng, np.int64), np.zeros(ng, np.int64))
+
+    def zc_locate(self, opts) -> np.ndarray:
+        """The switching functions the integrator locates under ``opts`` (Options)."""
+        return self._zc_loc[bool(opts.locate_kinks)]
 
     # ------------------------------------------------------------------------------
     def states(self, name: str) -> tuple[np.ndarray, np.ndarray]:

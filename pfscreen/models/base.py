@@ -44,7 +44,9 @@ Kernel. One signature for every family (``KERNEL_SIG``)::
                                       ``algebraic`` the residual of its equation
     y      (n_outputs, n) out         output signals in OUTPUTS order
     zc     (n_zc, n)      out         switching functions: the integrator ends a step where
-                                      one changes sign (a limit reached or released)
+                                      one changes sign (a limit reached or released);
+                                      those listed in ``Family.kinks`` (pointwise clips and
+                                      selectors, no mode) are not located by default
     mode   (n_modes, n)   in/out      discrete modes (limiter locks ...), written only
                                       under UPDATE
     Jx     (n, n_states, n_states)    ∂f/∂x      (zeroed by the engine before each call)
@@ -141,6 +143,7 @@ class Family:
     unit_params: tuple[str, ...] = ()               # see UNIT_PARAMS
     feedthrough: tuple[str, ...] = ()               # inputs the outputs depend on directly
     n_zc: int = 0
+    kinks: tuple[int, ...] = ()                     # switching functions of pointwise clips/selectors
     n_modes: int = 0
     check: Callable | None = None                   # (p) -> [(device, param, message)]
     algebraic: Callable | None = None               # (p) -> (n_states, n) bool
@@ -154,6 +157,7 @@ class Family:
             assert s in SIG, f"{self.name}: unknown signal {s}"
         assert set(self.unit_params) <= set(UNIT_PARAMS), self.unit_params
         assert set(self.feedthrough) <= set(self.inputs)
+        assert all(0 <= q < self.n_zc for q in self.kinks), self.kinks
 
     @property
     def param_names(self) -> tuple[str, ...]:

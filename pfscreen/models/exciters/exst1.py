@@ -109,6 +109,6 @@ FAMILY = Family(
     name="EXST1", role="exciter",
     params=exc_params(("TR", "VIMAX", "VIMIN", "TC", "TB", "KA", "TA", "VRMAX", "VRMIN", "KC", "KF", "TF")),
     states=("vm", "xll", "va", "xf"), inputs=("VT", "VS", "DVREF", "IFD"), outputs=("EFD",),
-    feedthrough=("VT", "IFD"), derived=("vref",), n_zc=2, n_modes=0, initialize=initialize, kernel=kernel,
+    feedthrough=("VT", "IFD"), derived=("vref",), n_zc=2, kinks=(0,), n_modes=0, initialize=initialize, kernel=kernel,
     check=check, algebraic=algebraic, doc=__doc__,
     source="PSS/E Model Library EXST1 (via OpenIPSL PSSE.ES.EXST1, PowerSystems.jl DYR mapping)")

@@ -109,5 +109,5 @@ FAMILY = Family(
             Param("PMAX", "pu", "upper power limit (MBASE)"),
             Param("PMIN", "pu", "lower power limit (MBASE)")),
     states=("x1", "x2", "x4", "x5", "x6"), inputs=("OMEGA", "DPREF"), outputs=("PM",),
-    derived=("P0",), n_zc=1, initialize=initialize, kernel=kernel, check=check, algebraic=algebraic,
+    derived=("P0",), n_zc=1, kinks=(0,), initialize=initialize, kernel=kernel, check=check, algebraic=algebraic,
     doc=__doc__, source="PSS/E Model Library (IEESGO); OpenIPSL PSSE.TG.IEESGO; GridPACK ieesgo")

@@ -75,5 +75,5 @@ FAMILY = Family(
             Param("pmax", "pu", "maximum mechanical power (MBASE)"),
             Param("pmin", "pu", "minimum mechanical power (MBASE)", default=0.0)),
     states=("x",), inputs=("OMEGA", "DPREF"), outputs=("PM",), feedthrough=("OMEGA", "DPREF"),
-    derived=("pm0",), n_zc=1, initialize=initialize, kernel=kernel, check=check,
+    derived=("pm0",), n_zc=1, kinks=(0,), initialize=initialize, kernel=kernel, check=check,
     doc=__doc__, source="the paper, Eq. 1-4; PSAT turbine governor type II")

@@ -179,6 +179,6 @@ FAMILY = Family(
             Param("VCU", "pu", "upper cut-off voltage (0: not used)", default=0.0),
             Param("VCL", "pu", "lower cut-off voltage (0: not used)", default=0.0)),
     states=("filt1", "filt2", "filt3", "filt4", "ll1", "ll2", "washout", "meas"),
-    inputs=INPUTS, outputs=("VS",), feedthrough=INPUTS, unit_params=("omega_b",), n_zc=3,
+    inputs=INPUTS, outputs=("VS",), feedthrough=INPUTS, unit_params=("omega_b",), n_zc=3, kinks=(0,),
     initialize=initialize, kernel=kernel, check=check, algebraic=algebraic, doc=__doc__,
     source="PSS/E Model Library (IEEEST); OpenIPSL PSSE.PSS.IEEEST; PowerSystems.jl IEEEST")

@@ -123,6 +123,6 @@ FAMILY = Family(
             Param("VCU", "pu", "upper cut-off voltage (0: not used)", default=0.0),
             Param("VCL", "pu", "lower cut-off voltage (0: not used)", default=0.0)),
     states=("in1", "in2", "washout", "ll1", "ll2", "ll3", "meas1", "meas2"),
-    inputs=INPUTS, outputs=("VS",), feedthrough=("VT",), unit_params=("omega_b",), n_zc=3,
+    inputs=INPUTS, outputs=("VS",), feedthrough=("VT",), unit_params=("omega_b",), n_zc=3, kinks=(0,),
     initialize=initialize, kernel=kernel, check=check, algebraic=algebraic, doc=__doc__,
     source="PSS/E Model Library (ST2CUT, IEE2ST); GridPACK st2cut.cpp; ANDES ST2CUT; OpenIPSL PSSE.PSS.IEE2ST")

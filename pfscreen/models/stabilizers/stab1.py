@@ -96,6 +96,6 @@ FAMILY = Family(
             Param("T2_over_T4", "pu", "second lead-lag high-frequency gain T2/T4"),
             Param("T4", "s", "second lead-lag denominator time constant", nonneg=True),
             Param("HLIM", "pu", "output limit (symmetric)")),
-    states=("washout", "ll1", "ll2"), inputs=("OMEGA",), outputs=("VS",), feedthrough=("OMEGA",), n_zc=1,
+    states=("washout", "ll1", "ll2"), inputs=("OMEGA",), outputs=("VS",), feedthrough=("OMEGA",), n_zc=1, kinks=(0,),
     initialize=initialize, kernel=kernel, check=check, algebraic=algebraic, doc=__doc__,
     source="PSS/E Model Library (STAB1); GridPACK stab1.cpp; PowerWorld STAB1")

@@ -110,6 +110,6 @@ FAMILY = Family(
             Param("K5", "pu", "output low-pass gain (each of the two)"),
             Param("T5", "s", "output low-pass time constant", nonneg=True),
             Param("HLIM", "pu", "output limit (symmetric)")),
-    states=("wo1", "wo2", "wo3", "lag3", "out1", "out2"), inputs=("PE",), outputs=("VS",), n_zc=1,
+    states=("wo1", "wo2", "wo3", "lag3", "out1", "out2"), inputs=("PE",), outputs=("VS",), n_zc=1, kinks=(0,),
     initialize=initialize, kernel=kernel, check=check, algebraic=algebraic, doc=__doc__,
     source="PSS/E Model Library (STAB2A); OpenIPSL PSSE.PSS.STAB2A; IEC 61970-302 PssSTAB2A")

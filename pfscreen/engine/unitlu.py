@@ -1,0 +1,231 @@
+"""Sparse LU of each unit's state block A_xx (the per-unit elimination of
+``kernels.build_and_factor``).
+
+A unit's block couples its machine, exciter, governor and stabilizer states: up to ~35
+states, of which each depends on a few (about 11 % of the entries are nonzero on
+ACTIVSg2000). A dense explicit inverse costs n³ per unit and refactorization; this LU
+works on the unit's pattern only:
+
+- **Pattern.** Every entry seen nonzero in the current run (``opat``, original state
+  order). A factorization that meets a nonzero outside the filled pattern redoes the
+  symbolic step with it added, so a pattern that grows with the modes (a limiter
+  releasing, a signal leaving zero) is picked up where it appears. ``System.reset``
+  empties the patterns at the start of every run, so the ordering, and with it the round-off, depends
+  on that run alone: same inputs, same numbers, whatever ran before in the process.
+- **Symbolic.** Minimum-degree ordering of the symmetrized pattern (ties to the lower
+  state index) and its elimination graph: for pivot position k, the later positions
+  ``nbr[u, k, :cnt[u, k]]`` that hold L's column and U's row (symmetric filled pattern).
+- **Numeric.** No pivoting: A_xx = M - c ∂f/∂x is dominated by its unit diagonal on
+  differential rows. A pivot below ``PIVOT_TOL`` times the block's largest entry (or not
+  finite) makes the unit fall back to the dense explicit inverse with partial pivoting
+  for that factorization (``umode[u] = 1``), so a badly ordered or nearly singular block
+  is still solved exactly.
+
+Storage: ``Fu[u]`` holds L (unit lower, strictly below the diagonal) and U in pivot
+positions, or the explicit inverse in state order when ``umode[u] = 1``; ``perm[u, k]``
+is the state at pivot position k and ``ipos`` its inverse.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+PIVOT_TOL = 1e-10
+
+
+@njit(cache=True, error_model="numpy")
+def symbolic(u, n, opat, perm, ipos, pat, nbr, cnt, usym):
+    """Minimum-degree ordering and filled pattern of unit u's block from ``opat[u]``."""
+    adj = np.zeros((n, n), np.bool_)
+    for r in range(n):
+        for c in range(n):
+            if r != c and (opat[u, r, c] != 0 or opat[u, c, r] != 0):
+                adj[r, c] = True
+    done = np.zeros(n, np.bool_)
+    for k in range(n):
+        best, bd = -1, n + 1
+        for v in range(n):
+            if not done[v]:
+                d = 0
+                for w in range(n):
+                    if adj[v, w] and not done[w]:
+                        d += 1
+                if d < bd:
+                    best, bd = v, d
+        perm[u, k] = best
+        ipos[u, best] = k
+        done[best] = True
+        # eliminating ``best`` connects its remaining neighbours (the fill)
+        for a in range(n):
+            if adj[best, a] and not done[a]:
+                for b in range(n):
+                    if b != a and adj[best, b] and not done[b]:
+                        adj[a, b] = True
+    for i in range(n):
+        for j in range(n):
+            pat[u, i, j] = 0
+    for k in range(n):
+        v = perm[u, k]
+        pat[u, k, k] = 1
+        c = 0
+        for j in range(k + 1, n):
+            if adj[v, perm[u, j]]:
+                nbr[u, k, c] = j
+                c += 1
+                pat[u, k, j] = 1
+                pat[u, j, k] = 1
+        cnt[u, k] = c
+    usym[u] += 1
+
+
+@njit(cache=True, error_model="numpy")
+def _dense_inverse(A, n, Ainv, piv):
+    """Explicit inverse of A[:n, :n] into Ainv by Gauss-Jordan elimination with partial
+    pivoting; False if singular."""
+    for i in range(n):
+        for j in range(n):
+            Ainv[i, j] = A[i, j]
+    for k in range(n):
+        p = k
+        m = abs(Ainv[k, k])
+        for i in range(k + 1, n):
+            if abs(Ainv[i, k]) > m:
+                m = abs(Ainv[i, k])
+                p = i
+        if m == 0.0 or not np.isfinite(m):
+            return False
+        piv[k] = p
+        if p != k:
+            for j in range(n):
+                Ainv[k, j], Ainv[p, j] = Ainv[p, j], Ainv[k, j]
+        inv = 1.0 / Ainv[k, k]
+        Ainv[k, k] = 1.0
+        for j in range(n):
+            Ainv[k, j] *= inv
+        for i in range(n):
+            if i != k:
+                f = Ainv[i, k]
+                if f != 0.0:
+                    Ainv[i, k] = 0.0
+                    for j in range(n):
+                        Ainv[i, j] -= f * Ainv[k, j]
+    # the row swaps of A are column swaps of its inverse, undone in reverse order
+    for k in range(n - 1, -1, -1):
+        p = piv[k]
+        if p != k:
+            for i in range(n):
+                Ainv[i, k], Ainv[i, p] = Ainv[i, p], Ainv[i, k]
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def factor(u, n, A, Fu, perm, ipos, pat, opat, nbr, cnt, usym, umode, piv):
+    """Factorize unit u's block A[:n, :n] (state order) into Fu[u]. False if singular."""
+    Fb = Fu[u]
+    amax = 0.0
+    grow = usym[u] == 0
+    for r in range(n):
+        for c in range(n):
+            a = A[r, c]
+            if a != 0.0:
+                if abs(a) > amax:
+                    amax = abs(a)
+                if opat[u, r, c] == 0:
+                    opat[u, r, c] = 1
+                    if not grow and pat[u, ipos[u, r], ipos[u, c]] == 0:
+                        grow = True
+    if grow:
+        symbolic(u, n, opat, perm, ipos, pat, nbr, cnt, usym)
+    for r in range(n):
+        pr = ipos[u, r]
+        for c in range(n):
+            Fb[pr, ipos[u, c]] = A[r, c]
+    tiny = PIVOT_TOL * amax
+    ok = amax > 0.0 and np.isfinite(amax)
+    k = 0
+    while ok and k < n:
+        d = Fb[k, k]
+        if not abs(d) > tiny or not np.isfinite(d):
+            ok = False
+            break
+        inv = 1.0 / d
+        m = cnt[u, k]
+        for a in range(m):
+            i = nbr[u, k, a]
+            li = Fb[i, k] * inv
+            Fb[i, k] = li
+            if li != 0.0:
+                for b in range(m):
+                    j = nbr[u, k, b]
+                    Fb[i, j] -= li * Fb[k, j]
+        k += 1
+    if ok:
+        umode[u] = 0
+        return True
+    umode[u] = 1
+    return _dense_inverse(A, n, Fb, piv)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _dense_apply(Fb, n, v, w, transposed):
+    """v[:n] = Fb v (or Fbᵀ v): a unit factorized densely holds its explicit inverse."""
+    for r in range(n):
+        acc = 0.0
+        for c in range(n):
+            acc += (Fb[c, r] if transposed else Fb[r, c]) * v[c]
+        w[r] = acc
+    for r in range(n):
+        v[r] = w[r]
+
+
+@njit(cache=True, error_model="numpy")
+def solve(u, n, v, Fu, perm, nbr, cnt, umode, w):
+    """v[:n] = A_u⁻¹ v[:n] (state order), with the factors of ``factor``; w scratch (≥ n)."""
+    Fb = Fu[u]
+    if umode[u] != 0:
+        _dense_apply(Fb, n, v, w, False)
+        return
+    for k in range(n):
+        w[k] = v[perm[u, k]]
+    for k in range(n):
+        wk = w[k]
+        if wk != 0.0:
+            for a in range(cnt[u, k]):
+                i = nbr[u, k, a]
+                w[i] -= Fb[i, k] * wk
+    for k in range(n - 1, -1, -1):
+        s = w[k]
+        for a in range(cnt[u, k]):
+            j = nbr[u, k, a]
+            s -= Fb[k, j] * w[j]
+        w[k] = s / Fb[k, k]
+    for k in range(n):
+        v[perm[u, k]] = w[k]
+
+
+@njit(cache=True, error_model="numpy")
+def solve_t(u, n, v, Fu, perm, nbr, cnt, umode, w):
+    """v[:n] = A_u⁻ᵀ v[:n] (state order): the transposed solve of ``solve``."""
+    Fb = Fu[u]
+    if umode[u] != 0:
+        _dense_apply(Fb, n, v, w, True)
+        return
+    # (P A Pᵀ)ᵀ = Uᵀ Lᵀ: forward with Uᵀ, then backward with Lᵀ
+    for k in range(n):
+        w[k] = v[perm[u, k]]
+    for k in range(n):
+        wk = w[k] / Fb[k, k]
+        w[k] = wk
+        if wk != 0.0:
+            for a in range(cnt[u, k]):
+                j = nbr[u, k, a]
+                w[j] -= Fb[k, j] * wk
+    for k in range(n - 1, -1, -1):
+        s = w[k]
+        for a in range(cnt[u, k]):
+            i = nbr[u, k, a]
+            s -= Fb[i, k] * w[i]
+        w[k] = s
+    for k in range(n):
+        v[perm[u, k]] = w[k]
