@@ -453,8 +453,10 @@ def shared_dir():
     return bench_grids.shared_dir()
 
 
-def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float) -> dict:
+def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float, kinks: str = "locate") -> dict:
     import numpy as np
+
+    from pfscreen.engine.integrator import Options
 
     from pfscreen.io.contingencies import parse_contingencies
     from pfscreen.io.psse import read_psse
@@ -479,7 +481,7 @@ def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float) -> dict:
         cset = dataclasses.replace(cset, items=tuple(cset.items[i] for i in pick))
     n = len(cset)
     task_s = []
-    pool = Pool(case, jobs=jobs)
+    pool = Pool(case, jobs=jobs, options=Options(locate_kinks=kinks == "locate"))
     from pfscreen.run.pool import _load_kernels
     _load_kernels(case, pool.options, pool.metric)     # compiled kernels and the case's models, before the clock
     c0 = _children_cpu()
@@ -508,7 +510,7 @@ def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float) -> dict:
         classes[str(c.severity_class)] = classes.get(str(c.severity_class), 0) + 1
     rate = n / wall
     p = f"n1_{name}"
-    return {f"{p}_listed": n_all, f"{p}_screened": n, f"{p}_jobs": jobs, f"{p}_setup_s": t_setup,
+    return {f"{p}_listed": n_all, f"{p}_screened": n, f"{p}_jobs": jobs, f"{p}_kinks": kinks, f"{p}_setup_s": t_setup,
             f"{p}_wall_s": wall, f"{p}_per_s": rate, f"{p}_full_s_estimate": n_all / rate,
             f"{p}_sim_s_median": float(np.nanmedian(ts)), f"{p}_sim_s_p90": float(np.nanpercentile(ts, 90)),
             f"{p}_sim_s_max": float(np.nanmax(ts)), f"{p}_worker_cpu_s": cpu, f"{p}_parallelism": delivered,
@@ -758,6 +760,8 @@ def main() -> int:
     ap.add_argument("--n1-sample", type=int, default=None, help="screen this many contingencies of each list")
     ap.add_argument("--n1-jobs", type=int, default=2, help="workers for the N-1 screens (2)")
     ap.add_argument("--n1-only", action="store_true", help="only the N-1 sections")
+    ap.add_argument("--n1-kinks", choices=("locate", "step"), default="locate",
+                    help="the integrator's treatment of clips crossed inside a step (screen --kinks)")
     ap.add_argument("--only", default=None, metavar="SECTIONS",
                     help="comma-separated sections to run: simulate, pool, cct, optimize, sweep, dask, gradient "
                          "(default all)")
@@ -811,7 +815,7 @@ def main() -> int:
             ap.error(f"--n1: unknown case {x!r} (one of {', '.join(N1_CASES)})")
     if a.n1_only:
         sections = []
-    sections += [(f"n1 {x}", (lambda x=x: bench_n1(x, a.n1_jobs, a.n1_sample, 0.5 if a.quick else 1.0)),
+    sections += [(f"n1 {x}", (lambda x=x: bench_n1(x, a.n1_jobs, a.n1_sample, 0.5 if a.quick else 1.0, a.n1_kinks)),
                   (f"n1_{x}_per_s",)) for x in n1]
     from pfscreen.run.threads import single_blas_thread
     single_blas_thread()                        # as the command line runs (run/threads.py)
