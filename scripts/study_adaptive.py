@@ -1,16 +1,19 @@
 #!/usr/bin/env python
-"""The adaptive control on wecc240: the N-1 line list at a stressed load, λ = 0 against
+"""The adaptive control on a real grid: the N-1 line list at a stressed load, λ = 0 against
 optimized gains (docs/gradients.md).
 
-    python scripts/study_wecc240.py [--kv-min 231] [--jobs 2] [--step 0.01] [-o study.json]
+    python scripts/study_adaptive.py [--case wecc240|activsg2000] [--kv-min 231] [--sample N]
+        [--gains-for SPEC ...] [--kinks locate|step] [--jobs 2] [--step 0.01] [-o study.json]
 
-1. wecc240 from the shared folder (synchronous units modelled, the renewables netted by
-   the reader), the default feedback on every unit with a governor (case/feedback.py:
-   463 gains), λ = 0; controller limits a grown load violates at t = 0 widened
-   (init_limits = extend).
+1. The case from the shared folder (wecc240: synchronous units modelled, the renewables
+   netted by the reader; ACTIVSg2000 with its TAMU dynamics), the default feedback on
+   every unit with a governor (case/feedback.py; wecc240: 463 gains), or on those
+   ``--gains-for`` selects, λ = 0; controller limits a grown load violates at t = 0
+   widened (init_limits = extend).
 2. The N-1 line list (``pfscreen contingencies --kind lines``): a bolted fault at each end
    of every in-service line at or above --kv-min, the near end opened after 5 cycles, the
-   far end after 5 cycles.
+   far end after 5 cycles; ``--sample N``: N of them spread evenly over the list (the
+   full ACTIVSg2000 list is too long for one machine, docs/gradients.md).
 3. Thresholds: P̄_i = --factor × P_i at the base load with λ = 0 (capped at M̄); a
    contingency unstable at the base load is left out (no gains can be asked to keep a
    margin the base case does not have).
@@ -37,17 +40,25 @@ from dataclasses import replace
 import numpy as np
 
 
-def shared_wecc():
+CASES = {"wecc240": ("wecc240/240busWECC_2018_PSS_fixedshunt.raw", "wecc240/240busWECC_2018_PSS_mod.dyr"),
+         "activsg2000": ("activsg2000/ACTIVSg2000.RAW", "activsg2000/ACTIVSg2000_dynamics.dyr")}
+
+
+def shared_psse():
     from pathlib import Path
     repo = Path(__file__).resolve().parent.parent
-    for cand in (os.environ.get("PFSCREEN_SHARED"), repo.parent / "shared", "/work/shared"):
-        if cand and (Path(cand) / "cases" / "psse" / "wecc240").is_dir():
-            return Path(cand) / "cases" / "psse" / "wecc240"
-    raise SystemExit("shared/cases/psse/wecc240 not found (set PFSCREEN_SHARED)")
+    for cand in (os.environ.get("PFSCREEN_SHARED"), repo.parent / "shared"):
+        if cand and (Path(cand) / "cases" / "psse").is_dir():
+            return Path(cand) / "cases" / "psse"
+    raise SystemExit("shared/cases/psse not found (set PFSCREEN_SHARED)")
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--case", choices=sorted(CASES), default="wecc240")
+    ap.add_argument("--gains-for", action="append", default=[], metavar="SPEC",
+                    help="feedback only on these units (area=A,B; kv>=KV; gen=NAME,...; as optimize --gains-for)")
+    ap.add_argument("--kinks", choices=("locate", "step"), default="locate", help="as screen --kinks")
     ap.add_argument("--kv-min", type=float, default=231.0, help="lines at or above this kV (231: 287-500 kV)")
     ap.add_argument("--factor", type=float, default=1.2, help="P̄ = factor × P at the base load (1.2)")
     ap.add_argument("--step", type=float, default=0.01, help="load-scale step (0.01: wecc240 has no valid "
@@ -55,11 +66,12 @@ def main() -> int:
     ap.add_argument("--max-scale", type=float, default=1.5)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--max-simulations", type=int, default=20000)
-    ap.add_argument("--sample", type=int, default=None, help="only the first N contingencies")
+    ap.add_argument("--sample", type=int, default=None, help="N contingencies spread evenly over the list")
     ap.add_argument("-o", "--output", help="JSON file of the figures")
     a = ap.parse_args()
 
-    from pfscreen.case.feedback import default_feedback
+    from pfscreen.case.feedback import GainSelection, default_feedback
+    from pfscreen.engine.integrator import Options
     from pfscreen.io.contingencies import parse_contingencies
     from pfscreen.io.psse import read_psse
     from pfscreen.io.yamlio import read_yaml
@@ -70,31 +82,35 @@ def main() -> int:
     from pfscreen.studies.screening import screen
 
     t_all = time.perf_counter()
-    w = shared_wecc()
-    base = read_psse(w / "240busWECC_2018_PSS_fixedshunt.raw", w / "240busWECC_2018_PSS_mod.dyr",
-                     unsupported="drop")[0]
+    sh = shared_psse()
+    raw, dyr = CASES[a.case]
+    base = read_psse(sh / raw, sh / dyr, unsupported="drop")[0]
     # a grown load may ask a unit for more than a controller limit allows at t = 0: widened
     # to 105 % of what the point needs and reported (engine/system.py, --init-limits extend)
-    case = default_feedback(base).with_init_limits("extend")
+    sel = GainSelection.parse(a.gains_for) if a.gains_for else None
+    case = default_feedback(base, sel).with_init_limits("extend")
+    opts = Options(locate_kinks=a.kinks == "locate")
     n_gains = len(case.gain_names())
     n1 = generate(case, "lines", kv_min=a.kv_min)
     cs = parse_contingencies(read_yaml("n1.yaml", to_yaml(n1, Criteria())))
-    if a.sample:
-        cs = replace(cs, items=cs.items[:a.sample])
-    out: dict = {"case": "wecc240", "gains": n_gains, "kv_min": a.kv_min, "contingencies_listed": len(cs),
-                 "factor": a.factor}
+    n_listed = len(cs)
+    if a.sample and a.sample < n_listed:
+        pick = np.unique(np.linspace(0, n_listed - 1, a.sample).round().astype(int))
+        cs = replace(cs, items=tuple(cs.items[i] for i in pick))
+    out: dict = {"case": a.case, "gains": n_gains, "gains_for": a.gains_for, "kinks": a.kinks, "kv_min": a.kv_min,
+                 "contingencies_listed": n_listed, "contingencies_sampled": len(cs), "factor": a.factor}
     sims = 0
 
     def log(msg):
         print(f"[{time.perf_counter() - t_all:7.1f} s] {msg}", flush=True)
 
-    log(f"wecc240: {len(case.generators)} units, {n_gains} gains; {len(cs)} N-1 line contingencies "
-        f">= {a.kv_min:g} kV")
+    log(f"{a.case}: {len(case.generators)} units, {n_gains} gains; {len(cs)} of {n_listed} N-1 line "
+        f"contingencies >= {a.kv_min:g} kV")
     m_bar = case.metric.m_bar
     # thresholds from the base load with λ = 0 (an unset threshold screens against M̄)
     cs0 = replace(cs, items=tuple(replace(c, threshold=m_bar) for c in cs))
     t0 = time.perf_counter()
-    r0 = screen(case, cs0, jobs=a.jobs)
+    r0 = screen(case, cs0, jobs=a.jobs, options=opts)
     sims += r0.simulations
     keep, thr = [], []
     for c, r in zip(cs0.items, r0.contingencies):
@@ -114,7 +130,7 @@ def main() -> int:
         while s <= a.max_scale + 1e-9:
             c = case.scaled(round(s, 10))
             try:
-                r = screen(c, cs, gains=lam, jobs=a.jobs)
+                r = screen(c, cs, gains=lam, jobs=a.jobs, options=opts)
             except Exception as exc:  # noqa: BLE001 - a scale without a power flow ends the growth
                 log(f"scale {s:.2f}: {type(exc).__name__}: {exc}")
                 return last, None, None
@@ -147,7 +163,7 @@ def main() -> int:
     out["violated_lambda0"] = [x.name for x in r_st.contingencies if x.penalty > x.threshold]
     cst = case.scaled(stressed)
     t0 = time.perf_counter()
-    with open_executor(cst, None, None, a.jobs, None) as pool:
+    with open_executor(cst, opts, None, a.jobs, None) as pool:
         res = optimize(cst, cs, pool=pool, opts=OptimizeOptions(max_simulations=a.max_simulations))
     sims += res.simulations
     out.update(optimize_s=time.perf_counter() - t0, optimize_simulations=res.simulations,
@@ -172,7 +188,7 @@ def main() -> int:
             break
         cv = case.scaled(viol)
         t1 = time.perf_counter()
-        with open_executor(cv, None, None, a.jobs, None) as pool:
+        with open_executor(cv, opts, None, a.jobs, None) as pool:
             res = optimize(cv, cs, gains=lam, pool=pool, opts=OptimizeOptions(max_simulations=a.max_simulations))
         sims += res.simulations
         reopt.append({"scale": viol, "p_sys_before": rv.p_sys, "p_sys_after": res.p_sys, "converged": res.converged,
