@@ -567,12 +567,14 @@ class System:
                    self.y_slot, self.u_slot)
         m = max(nsm, 1)
         # per-unit elimination (kernels.build_and_factor, engine/unitlu.py): the LU of each
-        # unit's block, B, C, scratch, then the unit patterns (ordering, filled pattern)
+        # unit's block (dense inverse), B, C, scratch, the unit patterns (ordering, filled
+        # pattern), the compact sparse factors and their scratch
         self.EL = (np.zeros((ng, m, m)), np.zeros((ng, m, 2 * int(self.u_nbl.max()))), np.zeros((ng, 2, m)),
                    np.zeros((m, m)), np.zeros(m), np.zeros((m, m)), np.zeros(m, np.int64),
                    np.zeros((ng, m), np.int64), np.zeros((ng, m), np.int64), np.zeros((ng, m, m), np.uint8),
                    np.zeros((ng, m, m), np.uint8), np.zeros((ng, m, m), np.int64), np.zeros((ng, m), np.int64),
-                   np.zeros(ng, np.int64), np.zeros(ng, np.int64))
+                   np.zeros(ng, np.int64), np.zeros(ng, np.int64),
+                   np.zeros((ng, m, m)), np.zeros((ng, m, m)), np.zeros((ng, m)), np.zeros((m, m)))
 
     def zc_locate(self, opts) -> np.ndarray:
         """The switching functions the integrator locates under ``opts`` (Options)."""

@@ -15,15 +15,18 @@ works on the unit's pattern only:
 - **Symbolic.** Minimum-degree ordering of the symmetrized pattern (ties to the lower
   state index) and its elimination graph: for pivot position k, the later positions
   ``nbr[u, k, :cnt[u, k]]`` that hold L's column and U's row (symmetric filled pattern).
+- **Small blocks** (at most ``DENSE_MAX`` states) keep the dense explicit inverse.
 - **Numeric.** No pivoting: A_xx = M - c ∂f/∂x is dominated by its unit diagonal on
   differential rows. A pivot below ``PIVOT_TOL`` times the block's largest entry (or not
   finite) makes the unit fall back to the dense explicit inverse with partial pivoting
   for that factorization (``umode[u] = 1``), so a badly ordered or nearly singular block
   is still solved exactly.
 
-Storage: ``Fu[u]`` holds L (unit lower, strictly below the diagonal) and U in pivot
-positions, or the explicit inverse in state order when ``umode[u] = 1``; ``perm[u, k]``
-is the state at pivot position k and ``ipos`` its inverse.
+Storage: for pivot position k, ``Lc[u, k, a]`` and ``Uc[u, k, a]`` are L's column and U's
+row at the positions ``nbr[u, k, a]``, ``Dg[u, k]`` the inverse pivot (compact, so a
+solve reads them in order); ``Fu[u]`` the explicit inverse in state order when
+``umode[u] = 1``; ``perm[u, k]`` is the state at pivot position k and ``ipos`` its
+inverse.
 """
 
 from __future__ import annotations
@@ -32,6 +35,8 @@ import numpy as np
 from numba import njit
 
 PIVOT_TOL = 1e-10
+DENSE_MAX = 12     # a block this small is inverted densely: its n² product vectorizes and beats
+                   # the sparse solve's indexing (ieee11's units: 7.3 ms a run sparse, 6.7 dense)
 
 
 @njit(cache=True, error_model="numpy")
@@ -120,9 +125,12 @@ def _dense_inverse(A, n, Ainv, piv):
 
 
 @njit(cache=True, error_model="numpy")
-def factor(u, n, A, Fu, perm, ipos, pat, opat, nbr, cnt, usym, umode, piv):
-    """Factorize unit u's block A[:n, :n] (state order) into Fu[u]. False if singular."""
-    Fb = Fu[u]
+def factor(u, n, A, Fw, Fu, Lc, Uc, Dg, perm, ipos, pat, opat, nbr, cnt, usym, umode, piv):
+    """Factorize unit u's block A[:n, :n] (state order; Fw an n×n scratch): the sparse
+    factors into Lc, Uc, Dg (or, dense, the inverse into Fu[u]). False if singular."""
+    if n <= DENSE_MAX:
+        umode[u] = 1
+        return _dense_inverse(A, n, Fu[u], piv)
     amax = 0.0
     grow = usym[u] == 0
     for r in range(n):
@@ -140,31 +148,33 @@ def factor(u, n, A, Fu, perm, ipos, pat, opat, nbr, cnt, usym, umode, piv):
     for r in range(n):
         pr = ipos[u, r]
         for c in range(n):
-            Fb[pr, ipos[u, c]] = A[r, c]
+            Fw[pr, ipos[u, c]] = A[r, c]
     tiny = PIVOT_TOL * amax
     ok = amax > 0.0 and np.isfinite(amax)
     k = 0
     while ok and k < n:
-        d = Fb[k, k]
+        d = Fw[k, k]
         if not abs(d) > tiny or not np.isfinite(d):
             ok = False
             break
         inv = 1.0 / d
+        Dg[u, k] = inv
         m = cnt[u, k]
+        for b in range(m):
+            Uc[u, k, b] = Fw[k, nbr[u, k, b]]
         for a in range(m):
             i = nbr[u, k, a]
-            li = Fb[i, k] * inv
-            Fb[i, k] = li
+            li = Fw[i, k] * inv
+            Lc[u, k, a] = li
             if li != 0.0:
                 for b in range(m):
-                    j = nbr[u, k, b]
-                    Fb[i, j] -= li * Fb[k, j]
+                    Fw[i, nbr[u, k, b]] -= li * Uc[u, k, b]
         k += 1
     if ok:
         umode[u] = 0
         return True
     umode[u] = 1
-    return _dense_inverse(A, n, Fb, piv)
+    return _dense_inverse(A, n, Fu[u], piv)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -180,11 +190,12 @@ def _dense_apply(Fb, n, v, w, transposed):
 
 
 @njit(cache=True, error_model="numpy")
-def solve(u, n, v, Fu, perm, nbr, cnt, umode, w):
-    """v[:n] = A_u⁻¹ v[:n] (state order), with the factors of ``factor``; w scratch (≥ n)."""
-    Fb = Fu[u]
+def solve(u, n, v, Fu, Lc, Uc, Dg, perm, nbr, cnt, umode, w):
+    """v[:n] = A_u⁻¹ v[:n] (state order), with the factors of ``factor``; w scratch (≥ n).
+    The factors are stored pivot by pivot in the order of ``nbr`` (L's column, U's row):
+    each substitution reads them contiguously."""
     if umode[u] != 0:
-        _dense_apply(Fb, n, v, w, False)
+        _dense_apply(Fu[u], n, v, w, False)
         return
     for k in range(n):
         w[k] = v[perm[u, k]]
@@ -192,40 +203,35 @@ def solve(u, n, v, Fu, perm, nbr, cnt, umode, w):
         wk = w[k]
         if wk != 0.0:
             for a in range(cnt[u, k]):
-                i = nbr[u, k, a]
-                w[i] -= Fb[i, k] * wk
+                w[nbr[u, k, a]] -= Lc[u, k, a] * wk
     for k in range(n - 1, -1, -1):
         s = w[k]
         for a in range(cnt[u, k]):
-            j = nbr[u, k, a]
-            s -= Fb[k, j] * w[j]
-        w[k] = s / Fb[k, k]
+            s -= Uc[u, k, a] * w[nbr[u, k, a]]
+        w[k] = s * Dg[u, k]
     for k in range(n):
         v[perm[u, k]] = w[k]
 
 
 @njit(cache=True, error_model="numpy")
-def solve_t(u, n, v, Fu, perm, nbr, cnt, umode, w):
+def solve_t(u, n, v, Fu, Lc, Uc, Dg, perm, nbr, cnt, umode, w):
     """v[:n] = A_u⁻ᵀ v[:n] (state order): the transposed solve of ``solve``."""
-    Fb = Fu[u]
     if umode[u] != 0:
-        _dense_apply(Fb, n, v, w, True)
+        _dense_apply(Fu[u], n, v, w, True)
         return
     # (P A Pᵀ)ᵀ = Uᵀ Lᵀ: forward with Uᵀ, then backward with Lᵀ
     for k in range(n):
         w[k] = v[perm[u, k]]
     for k in range(n):
-        wk = w[k] / Fb[k, k]
+        wk = w[k] * Dg[u, k]
         w[k] = wk
         if wk != 0.0:
             for a in range(cnt[u, k]):
-                j = nbr[u, k, a]
-                w[j] -= Fb[k, j] * wk
+                w[nbr[u, k, a]] -= Uc[u, k, a] * wk
     for k in range(n - 1, -1, -1):
         s = w[k]
         for a in range(cnt[u, k]):
-            i = nbr[u, k, a]
-            s -= Fb[i, k] * w[i]
+            s -= Lc[u, k, a] * w[nbr[u, k, a]]
         w[k] = s
     for k in range(n):
         v[perm[u, k]] = w[k]

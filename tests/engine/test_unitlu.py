@@ -13,19 +13,22 @@ from pfscreen.engine.simulation import integrate
 from pfscreen.engine.system import System
 from tests.validation.support import PSSE_REFS, psse_case
 
-M = 12
+M = 32
+SPARSE = unitlu.DENSE_MAX + 1     # the smallest block the sparse LU takes
 
 
 def _arrays(ng=1, m=M):
     """The unit-pattern arrays of one EL tuple (kernels.build_and_factor's layout)."""
-    return dict(Fu=np.zeros((ng, m, m)), perm=np.zeros((ng, m), np.int64), ipos=np.zeros((ng, m), np.int64),
+    return dict(Fu=np.zeros((ng, m, m)), Lc=np.zeros((ng, m, m)), Uc=np.zeros((ng, m, m)), Dg=np.zeros((ng, m)),
+                Fw=np.zeros((m, m)), perm=np.zeros((ng, m), np.int64), ipos=np.zeros((ng, m), np.int64),
                 pat=np.zeros((ng, m, m), np.uint8), opat=np.zeros((ng, m, m), np.uint8),
                 nbr=np.zeros((ng, m, m), np.int64), cnt=np.zeros((ng, m), np.int64),
                 usym=np.zeros(ng, np.int64), umode=np.zeros(ng, np.int64), piv=np.zeros(m, np.int64))
 
 
 def _factor(a, A, u=0):
-    return unitlu.factor(u, A.shape[0], np.ascontiguousarray(A), a["Fu"], a["perm"], a["ipos"], a["pat"],
+    return unitlu.factor(u, A.shape[0], np.ascontiguousarray(A), a["Fw"], a["Fu"], a["Lc"], a["Uc"], a["Dg"],
+                         a["perm"], a["ipos"], a["pat"],
                          a["opat"], a["nbr"], a["cnt"], a["usym"], a["umode"], a["piv"])
 
 
@@ -33,7 +36,7 @@ def _solve(a, b, transposed=False, u=0):
     v = np.zeros(M)
     v[:len(b)] = b
     f = unitlu.solve_t if transposed else unitlu.solve
-    f(u, len(b), v, a["Fu"], a["perm"], a["nbr"], a["cnt"], a["umode"], np.zeros(M))
+    f(u, len(b), v, a["Fu"], a["Lc"], a["Uc"], a["Dg"], a["perm"], a["nbr"], a["cnt"], a["umode"], np.zeros(M))
     return v[:len(b)]
 
 
@@ -46,7 +49,7 @@ def _block(rng, n, density=0.15, c=0.005):
 @pytest.mark.parametrize("seed", range(6))
 def test_solves_match_dense(seed):
     rng = np.random.default_rng(seed)
-    n = int(rng.integers(3, M + 1))
+    n = int(rng.integers(SPARSE, M + 1))
     A = _block(rng, n)
     a = _arrays()
     assert _factor(a, A) and a["umode"][0] == 0
@@ -59,7 +62,7 @@ def test_solves_match_dense(seed):
 
 def test_a_new_nonzero_redoes_the_ordering():
     rng = np.random.default_rng(7)
-    n = 10
+    n = SPARSE + 4
     A = _block(rng, n, density=0.1)
     a = _arrays()
     assert _factor(a, A) and a["usym"][0] == 1
@@ -74,7 +77,7 @@ def test_a_new_nonzero_redoes_the_ordering():
 
 def test_a_zero_pivot_falls_back_to_the_dense_inverse():
     # a permutation-like block: every diagonal entry zero, the unpivoted LU cannot start
-    n = 5
+    n = SPARSE + 2
     A = np.zeros((n, n))
     for r in range(n):
         A[r, (r + 1) % n] = 1.0 + r
@@ -87,8 +90,18 @@ def test_a_zero_pivot_falls_back_to_the_dense_inverse():
 
 
 def test_singular_block_is_refused():
-    A = np.ones((3, 3))
-    assert not _factor(_arrays(), A)
+    for n in (3, SPARSE):
+        assert not _factor(_arrays(), np.ones((n, n)))
+
+
+def test_small_blocks_stay_dense():
+    rng = np.random.default_rng(3)
+    A = _block(rng, unitlu.DENSE_MAX)
+    a = _arrays()
+    assert _factor(a, A) and a["umode"][0] == 1
+    b = rng.normal(size=len(A))
+    assert np.allclose(_solve(a, b), np.linalg.solve(A, b), atol=1e-12)
+    assert np.allclose(_solve(a, b, True), np.linalg.solve(A.T, b), atol=1e-12)
 
 
 def test_same_numbers_whatever_ran_before():
@@ -99,7 +112,9 @@ def test_same_numbers_whatever_ran_before():
     ev = [Event(1.0, "open", ref.branch)]
     first = integrate(s, ev, 3.0, Options(h=0.005))
     other = integrate(s, [Event(0.5, "fault", "102", x=0.01), Event(0.6, "clear_fault", "102")], 3.0, Options(h=0.005))
-    assert other.status == "ok" and s.EL[13].min() >= 1      # every unit ordered during the run
+    assert other.status == "ok"
+    s.EL[13][:] = 7                                           # as if ordered by the last run
+    s.EL[10][:] = 1
     s.reset()
     assert not s.EL[13].any() and not s.EL[10].any()          # forgotten: the next run orders afresh
     again = integrate(s, ev, 3.0, Options(h=0.005))
