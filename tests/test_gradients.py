@@ -113,6 +113,40 @@ def test_full_sweep_equals_sweep_from_the_first_event(sim11):
     np.testing.assert_allclose(a.d_metric, b.d_metric, rtol=1e-9, atol=1e-15)
 
 
+@pytest.mark.parametrize("bus, duration, events, held", [(7, 0.15, None, True),
+                                                         (5, 0.1, [Event(1.6, "trip", "G4")], False)])
+def test_recorded_modes_are_the_replayed_ones(sim11, bus, duration, events, held):
+    """The forward run records the modes around every UPDATE (Trajectory.modes); they are
+    what replay_modes re-decides from the recorded points, through located crossings and
+    events, and the gradient is the same either way."""
+    from pfscreen.engine.adjoint import gains_gradient, replay_modes
+    sim11.set_gains(LAM11)
+    f = Fault(bus=bus, duration=duration)
+    tr = sim11.run(f, keep=False, events=events, states=True).trajectory
+    s = sim11.system
+    n, nx = len(tr.t), s.nx
+    Z = np.empty((n, s.N))
+    Z[:, :nx], Z[:, nx::2], Z[:, nx + 1::2] = tr.x, tr.V.real, tr.V.imag
+    midx = s.mode_index()
+    M, Mj, Prior = (np.zeros((n, len(midx))) for _ in range(3))
+    s.reset()
+    _, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, _, _ = tr.topology
+    replay_modes(Z, np.ascontiguousarray(tr.segment), T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0,
+                 s.FAM, s.UN, s.NET, s.MON, midx, M, Mj, Prior)
+    rM, rP, rMj = tr.modes
+    assert (np.abs(M).sum() > 0) == held            # bus 7: a limiter is held for a while
+    np.testing.assert_array_equal(rM, M)
+    np.testing.assert_array_equal(rP, Prior)
+    post = np.flatnonzero(np.diff(tr.segment) != 0) + 1
+    np.testing.assert_array_equal(rMj[post], Mj[post])
+    dw = np.zeros_like(tr.signals["OMEGA"])
+    dw[-20:] = 1.0
+    dv = np.zeros(tr.V.shape)
+    g_rec, _ = gains_gradient(s, tr, dw, dv, opts=sim11.options)
+    g_rep, _ = gains_gradient(s, replace(tr, modes=None), dw, dv, opts=sim11.options)
+    np.testing.assert_array_equal(g_rec, g_rep)
+
+
 def test_deterministic(sim11):
     f = Fault(bus=8, duration=0.12)
     a = penalty_gradient(sim11, f, gains=LAM11)

@@ -36,14 +36,15 @@ z_{k-1} and a transposed solve for the trial step; the steps after it grow as GR
 a step ending on an event or t_end takes the rest of the segment, and the metric's
 quadrature weights move with the sample instants (∂J/∂t_k). The modes (limiter locks,
 which limit is hit in which step) and the event instants are held, at the forward run's
-own values (``replay_modes``: locks have hysteresis, so they are re-decided in the
-forward order, not the sweep's): on runs where every such decision stays the same under
+own values (recorded by the forward run around every UPDATE, ``Trajectory.modes``; for a
+trajectory without them ``replay_modes`` re-decides them in the forward order, not the
+sweep's, since locks have hysteresis): on runs where every such decision stays the same under
 a small change of λ, this is the derivative of what the simulator computes, to the
 Newton tolerance (tests/test_gradients.py). A state put
 onto its limit by UPDATE is constant (derivative 0: the held mask); R_k of a located step
 is differentiated at its Newton solution (before that clipping).
 
-Cost per step: one UPDATE evaluation (the mode replay), one residual-with-Jacobian
+Cost per step: one residual-with-Jacobian
 evaluation at z_{k-1} (the history term), one at z_k unless the modes did not change
 (then the previous one is reused),
 and the transposed solve: by iterative refinement on an earlier step's factorization
@@ -58,7 +59,7 @@ from numba import njit
 
 from pfscreen.engine import unitlu
 from pfscreen.engine.integrator import GROWTH, _copy
-from pfscreen.engine.kernels import DPCOL, O_MODE, M_N, M_NM, _load_block, build_and_factor, evaluate
+from pfscreen.engine.kernels import DPCOL, _load_block, build_and_factor, evaluate
 from pfscreen.models.base import JAC, SIG, UPDATE
 from pfscreen.network.sparse import solve_transposed
 
@@ -618,10 +619,7 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
 
 
 def _mode_index(system) -> np.ndarray:
-    """Positions of every family's discrete modes in the flat buffer FAM[2]."""
-    meta = system.FAM[1]
-    idx = [np.arange(m[O_MODE], m[O_MODE] + m[M_NM] * m[M_N]) for m in meta]
-    return np.concatenate(idx + [np.zeros(0, np.int64)]).astype(np.int64)
+    return system.mode_index()
 
 
 def _unit_buffers(system):
@@ -833,10 +831,13 @@ def gains_gradient(system, traj, dJw: np.ndarray, dJv: np.ndarray, k_stop: int =
     midx = _mode_index(system)
     nmode = len(midx)
     seg = np.ascontiguousarray(traj.segment, dtype=np.int64)
-    M, Mj, Prior = np.zeros((n, nmode)), np.zeros((n, nmode)), np.zeros((n, nmode))
-    system.reset()
-    replay_modes(Z, seg, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, system.FAM, system.UN,
-                 system.NET, system.MON, midx, M, Mj, Prior)
+    if traj.modes is not None and traj.modes[0].shape == (n, nmode):
+        M, Prior, Mj = (np.ascontiguousarray(a) for a in traj.modes)     # recorded by the forward run
+    else:
+        M, Mj, Prior = np.zeros((n, nmode)), np.zeros((n, nmode)), np.zeros((n, nmode))
+        system.reset()
+        replay_modes(Z, seg, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, system.FAM, system.UN,
+                     system.NET, system.MON, midx, M, Mj, Prior)
     hdep, hfac, loc, L, n_loc, unexplained = _grid(system, traj, Z, opts, M, midx)
     system.reset()
     dJt = np.zeros(n) if dJt is None else np.ascontiguousarray(dJt, dtype=float)

@@ -22,8 +22,8 @@ second order globally, and each kink not located saves two to three factorizatio
 (ACTIVSg2000's stabilizer clips are crossed hundreds of times per run: 2.3× fewer
 factorizations). The constant can be large where a stiff loop's slope changes by its
 gain: ieee14's bus fault moves 4.9e-3 rad from a fine-step reference instead of 4.4e-4,
-against 3.5e-3 instead of 3.1e-3 rad on an ACTIVSg2000 line fault; so locating stays the
-default. A mode switch (a non-windup limit, a cut-off) changes the residual
+against 3.4e-3 instead of 2.2e-3 rad on an ACTIVSg2000 line fault (docs/validation.md); so
+locating stays the default. A mode switch (a non-windup limit, a cut-off) changes the residual
 discontinuously and is always located. Events (faults, switching, trips) are applied between calls to ``advance``:
 the algebraic jump is the same Newton iteration with h = 0 (states held), so both the
 pre- and post-event points are recorded at the same t.
@@ -170,12 +170,28 @@ def _record(z, t, rec_t, rec_z, rec_idx, rec_s, sig_rows, sig, nrec):
             rec_s[nrec, r * ng + u] = sig[sig_rows[r], u]
 
 
+def no_modes() -> tuple:
+    """MR (see ``advance``) of a run that records no modes."""
+    e = np.zeros((0, 0))
+    return (np.zeros(0, np.int64), e, e, e)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _snap(fb, midx, dst, k):
+    """dst[k] = the discrete modes now in place (positions midx of the family buffer)."""
+    for q in range(midx.shape[0]):
+        dst[k, q] = fb[midx[q]]
+
+
 @njit(cache=True, error_model="numpy")
 def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter, max_spread,
-            rec_t, rec_z, rec_idx, rec_s, sig_rows, nrec, stats, ang_idx, island, n_island, zc_n, zc_hits, zc_loc):
+            rec_t, rec_z, rec_idx, rec_s, sig_rows, nrec, stats, ang_idx, island, n_island, zc_n, zc_hits, zc_loc,
+            MR):
     """Trapezoidal steps from t to t_stop, recording every accepted point. Returns
     (status, t, nrec): 0 reached t_stop, 1 loss of synchronism, 2 Newton failed,
-    3 record buffer full (call again to continue)."""
+    3 record buffer full (call again to continue). MR = (mode positions, M, Prior, Mj):
+    the modes after (M) and before (Prior) each point's last UPDATE, for the adjoint
+    (engine/adjoint.py; no positions: nothing recorded)."""
     nb = NET[3].shape[0]
     N = z.shape[0]
     nx = N - 2 * nb
@@ -190,7 +206,10 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
     zc_mute = np.zeros(zc_n, np.int64)
     sig = UN[7]
     f_upd = np.int64(UPDATE)
+    fb, midx = FAM[2], MR[0]
+    _snap(fb, midx, MR[2], nrec - 1)         # the segment's first UPDATE, at the last recorded point
     evaluate(z, F, f_upd, FAM, UN, NET, MON, zc0)
+    _snap(fb, midx, MR[1], nrec - 1)
     no_lu = np.zeros(1, np.bool_)[0]          # False, typed (see the note on literals above)
     have_lu = no_lu
     lu_cc = np.zeros(1)
@@ -283,7 +302,9 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
         # factorizations than 2× on ACTIVSg2000's N-1 runs)
         h = min(h_nom, GROWTH * h_try)
         # history term of the next step; re-decides the discrete modes (and clips)
+        _snap(fb, midx, MR[2], nrec)
         evaluate(z, F, f_upd, FAM, UN, NET, MON, zc0)
+        _snap(fb, midx, MR[1], nrec)
         _record(z, t, rec_t, rec_z, rec_idx, rec_s, sig_rows, sig, nrec)
         nrec += 1
         if _spread_exceeded(z, ang_idx, island, n_island, max_spread):
@@ -292,9 +313,10 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
 
 
 @njit(cache=True, error_model="numpy")
-def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n):
-    """The algebraic jump after an event: modes re-decided, then g(x, y) = 0 (and the
-    algebraic states) solved with the differential states held. True on success."""
+def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n, MR, k):
+    """The algebraic jump after an event: modes re-decided (recorded as MR[3][k], the
+    jump's modes), then g(x, y) = 0 (and the algebraic states) solved with the
+    differential states held. True on success."""
     N = z.shape[0]
     nb = NET[3].shape[0]
     nx = N - 2 * nb
@@ -303,6 +325,7 @@ def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n):
     zc = np.empty(zc_n)
     f_upd = np.int64(UPDATE)
     evaluate(z, F, f_upd, FAM, UN, NET, MON, zc)
+    _snap(FAM[2], MR[0], MR[3], k)
     zn = z.copy()
     fn = np.zeros(nx)
     no_lu = np.zeros(1, np.bool_)[0]
@@ -316,7 +339,7 @@ def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n):
 @njit(cache=True, error_model="numpy")
 def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, T_island, T_nisl, t_end,
                  FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter, max_spread,
-                 rec_t, rec_z, rec_idx, rec_s, sig_rows, rec_seg, nrec, stats, ang_idx, zc_n, zc_hits, zc_loc):
+                 rec_t, rec_z, rec_idx, rec_s, sig_rows, rec_seg, nrec, stats, ang_idx, zc_n, zc_hits, zc_loc, MR):
     """The whole run in one compiled call: steps from (t, topology segment ``seg``) to
     t_end through the event instants t_ev; after event k the topology is T_*[k + 1]
     (Y values, dead buses, loads, monitored-branch status and two-ports, unit status, reference offsets,
@@ -333,7 +356,7 @@ def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T
         t_stop = min(t_ev[seg] if seg < K else t_end, t_end)
         code, t, n2 = advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter, max_spread,
                               rec_t, rec_z, rec_idx, rec_s, sig_rows, nrec, stats, ang_idx, T_island[seg],
-                              T_nisl[seg], zc_n, zc_hits, zc_loc)
+                              T_nisl[seg], zc_n, zc_hits, zc_loc, MR)
         for q in range(nrec, n2):
             rec_seg[q] = seg
         nrec = n2
@@ -357,7 +380,7 @@ def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T
         _copy(u_alive, T_alive[seg])
         for r in range(sig0.shape[0]):
             _copy(sig0[r], T_sig0[seg, r])
-        if not jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n):
+        if not jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n, MR, nrec):
             return 4, t, seg, nrec
         _record(z, t, rec_t, rec_z, rec_idx, rec_s, sig_rows, sig, nrec)
         rec_seg[nrec] = seg

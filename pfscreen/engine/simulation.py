@@ -38,6 +38,9 @@ class Trajectory:
     overrides: list = field(default_factory=list)   # per segment: {branch: (yff, yft, ytf, ytt, from closed,
                                                     #  to closed)} of branches open at one end or faulted along
     topology: tuple | None = None                   # the stacked topology arrays of every segment (run_segments')
+    modes: tuple | None = None                      # with states=True: (M, Prior, Mj), time × discrete mode, the
+                                                    #  modes after and before each point's last UPDATE and those of
+                                                    #  the jump at a post-event point (engine/adjoint.py)
 
 
 def _hold_tripped(sigs: dict, alive: np.ndarray) -> None:
@@ -91,6 +94,9 @@ def integrate(system, events: list, t_end: float, opts: Options | None = None, s
     rec_seg = np.zeros(cap, np.int64)
     stats = np.zeros(5, np.int64)            # steps, Newton iterations, Jacobians, rejections, mutes
     zc_hits = np.zeros(system.zc_n, np.int64)   # steps ended at a located crossing, per switching function
+    # the discrete modes around every point's UPDATEs, for the adjoint (it used to replay them)
+    midx = system.mode_index() if states else np.zeros(0, np.int64)
+    MR = (midx,) + tuple(np.zeros((cap if states else 0, len(midx))) for _ in range(3))
     evaluate(z, np.empty(system.N), UPDATE, system.FAM, system.UN, system.NET, system.MON, np.empty(system.zc_n))
     _record(z, 0.0, rec_t, rec_z, rec_idx, rec_s, sig_rows, system.sig, 0)
     nrec, t, seg = 1, 0.0, 0
@@ -98,13 +104,14 @@ def integrate(system, events: list, t_end: float, opts: Options | None = None, s
         code, t, seg, nrec = run_segments(z, t, seg, *T, t_end, system.FAM, system.UN, system.NET, system.MON,
                                           system.LU, system.EL, o.h, o.h_min, o.tol, o.max_iter, o.max_spread,
                                           rec_t, rec_z, rec_idx, rec_s, sig_rows, rec_seg, nrec, stats,
-                                          system.ang_idx, system.zc_n, zc_hits, system.zc_locate(o))
+                                          system.ang_idx, system.zc_n, zc_hits, system.zc_locate(o), MR)
         if code != 3:
             break
         rec_t = np.concatenate([rec_t, np.empty_like(rec_t)])
         rec_z = np.concatenate([rec_z, np.empty_like(rec_z)])
         rec_s = np.concatenate([rec_s, np.empty_like(rec_s)])
         rec_seg = np.concatenate([rec_seg, np.zeros_like(rec_seg)])
+        MR = (midx,) + tuple(np.concatenate([a, np.zeros_like(a)]) for a in MR[1:])
     status, message, t_unst = "ok", "", None
     if code == 1:
         status, t_unst = "unstable", t
@@ -137,4 +144,5 @@ def integrate(system, events: list, t_end: float, opts: Options | None = None, s
                       np.array([tp.branch_on for tp in topos])[sg], st,
                       rec_z[:n, ng + 2 * nb:].copy() if states else None,
                       np.array([a.unit_island for a in arrays])[sg], sg.copy(),
-                      [dict(a.override) for a in arrays[:seg + 1]], T)
+                      [dict(a.override) for a in arrays[:seg + 1]], T,
+                      tuple(a[:n].copy() for a in MR[1:]) if states else None)

@@ -576,6 +576,12 @@ class System:
                    np.zeros(ng, np.int64), np.zeros(ng, np.int64),
                    np.zeros((ng, m, m)), np.zeros((ng, m, m)), np.zeros((ng, m)), np.zeros((m, m)))
 
+    def mode_index(self) -> np.ndarray:
+        """Positions of every family's discrete modes in the flat family buffer FAM[2]."""
+        from pfscreen.engine.kernels import M_N, M_NM, O_MODE
+        idx = [np.arange(m[O_MODE], m[O_MODE] + m[M_NM] * m[M_N]) for m in self.FAM[1]]
+        return np.concatenate(idx + [np.zeros(0, np.int64)]).astype(np.int64)
+
     def zc_locate(self, opts) -> np.ndarray:
         """The switching functions the integrator locates under ``opts`` (Options)."""
         return self._zc_loc[bool(opts.locate_kinks)]

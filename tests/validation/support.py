@@ -25,7 +25,7 @@ import pytest
 from pfscreen.case.model import LoadModel
 from pfscreen.engine import events as ev
 from pfscreen.engine.events import Event
-from pfscreen.engine.integrator import Options, jump
+from pfscreen.engine.integrator import Options, jump, no_modes
 from pfscreen.engine.kernels import evaluate
 from pfscreen.engine.simulation import REC_SIGNALS, Trajectory, integrate
 from pfscreen.engine.system import System
@@ -236,7 +236,7 @@ def psse_integrate(system, events, t_end, h=0.005, exact_transducers=True):
 
     def network():
         if not jump(z, system.FAM, system.UN, system.NET, system.MON, system.LU, system.EL, 1e-10, 20, stats,
-                    system.zc_n):
+                    system.zc_n, no_modes(), 0):
             raise RuntimeError("network solution failed")
 
     lags = [(int(col), float(inst.p[inst.family.row("TR"), d]))
