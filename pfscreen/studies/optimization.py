@@ -26,7 +26,8 @@ longest duration reached is reported.
 
 Contingencies are bus faults (the paper's) or event lists (an N-1 list: ``pfscreen
 contingencies``), whose clearing events move with the working duration
-(``sequence.shift_clearing``) and whose runs use the spread stability rule.
+(``sequence.shift_clearing``) and whose runs use the spread stability rule; the tasks
+come from ``studies/tasks.py``, which ``sweep-load``'s screening shares.
 
 Cutting plane: only violated contingencies are active. After P_sys = 0 all
 contingencies are screened again with the new gains; newly violated ones join the
@@ -48,10 +49,10 @@ from pfscreen import limits
 from pfscreen.case import Case
 from pfscreen.io.contingencies import ContingencySet
 from pfscreen.run.executor import Executor, ExecutorSpec, open_executor
-from pfscreen.run.pool import cct_event_task, event_task, grad_event_task, grad_task, sim_task
 from pfscreen.studies.metrics import p_sys as system_penalty
 from pfscreen.studies.metrics import penalty_of, run_status
 from pfscreen.studies.quasi_newton import LBFGS
+from pfscreen.studies.tasks import ContingencyTasks
 
 CCT_MAX = 2.0      # s: the CCT bisection's search limit (as screening)
 
@@ -117,9 +118,8 @@ class Optimizer:
                  on_event: Callable[[dict], None] | None = None):
         cset.check_against(case)
         self.case, self.cset, self.pool = case, cset, pool
-        # event lists (N-1 lists): their clearing events move with the working duration
-        self.seqs = [c.sequence(case) if c.events is not None else None for c in cset]
-        self.clear = [c.clearing_events(case) if c.events is not None else None for c in cset]
+        # bus faults and event lists (N-1 lists) as tasks, cleared after a working duration
+        self.tasks = ContingencyTasks(case, cset)
         self.o = opts or OptimizeOptions()
         self.names = case.gain_names()
         self.thr = np.array([c.threshold for c in cset], dtype=float)
@@ -134,14 +134,8 @@ class Optimizer:
         self.t0 = time.perf_counter()
 
     # --- simulation batches -------------------------------------------------------
-    def _events(self, i, duration):
-        from pfscreen.studies.sequence import shift_clearing
-        return shift_clearing(self.seqs[i], self.clear[i], duration) if self.clear[i] else self.seqs[i]
-
     def _tasks(self, lam, idx, durations):
-        c = self.cset.items
-        return [sim_task(self.case.scale, c[i].bus, durations[i], c[i].x, lam) if self.seqs[i] is None
-                else event_task(self.case.scale, self._events(i, durations[i]), lam) for i in idx]
+        return [self.tasks.sim(i, lam, durations[i]) for i in idx]
 
     def penalties(self, lam, idx, durations) -> tuple[np.ndarray, list[str]]:
         out = self.pool.map(self._tasks(lam, idx, durations))
@@ -152,13 +146,7 @@ class Optimizer:
         return self.penalties(lam, range(len(self.cset)), [c.duration for c in self.cset])
 
     def cct(self, lam, i) -> float:
-        c = self.cset.items[i]
-        if self.seqs[i] is None:
-            task = ("cct", self.case.scale, c.bus, c.x, tuple(map(float, lam)), c.duration, self.o.cct_tol, CCT_MAX)
-        else:
-            task = cct_event_task(self.case.scale, self.seqs[i], self.clear[i], lam, None,
-                                  c.duration if c.duration > 0 else 0.1, self.o.cct_tol, CCT_MAX)
-        r = self.pool.map([task])[0]
+        r = self.pool.map([self.tasks.cct(i, lam, self.o.cct_tol, CCT_MAX)])[0]
         self.sims += int(r.get("simulations", 1))
         return float(r.get("cct", 0.0)) if r.get("status") == "ok" else 0.0
 
@@ -241,9 +229,7 @@ class Optimizer:
             return best["lam"], False, "simulation budget"
 
     def _grad_tasks(self, lam, idx, durations):
-        c = self.cset.items
-        return [grad_task(self.case.scale, c[i].bus, durations[i], c[i].x, lam) if self.seqs[i] is None
-                else grad_event_task(self.case.scale, self._events(i, durations[i]), lam) for i in idx]
+        return [self.tasks.grad(i, lam, durations[i]) for i in idx]
 
     def _minimize(self, evaluate, lam0, lo, hi, n):
         """scipy's trust-constr: with bounds it runs its interior-point (barrier) algorithm."""
