@@ -194,10 +194,3 @@ def test_an_entry_without_name_or_threshold_rules():
     # without criteria a threshold is needed to screen; with criteria P̄ defaults to M̄ (screening.py)
     cs = _parse("contingencies:\n  - {name: A, events: [{t: 1.0, trip_generator: G1}]}\n")
     assert cs.items[0].threshold is None and not cs.items[0].judge
-
-
-def test_sweep_takes_bus_faults_only(ieee11):
-    from pfscreen.studies.sweep import sweep
-    cs = _parse("contingencies:\n  - {name: A, threshold: 0.05, events: [{t: 1.0, trip_generator: G4}]}\n")
-    with pytest.raises(InputError, match="sweep-load takes bus faults"):
-        sweep(ieee11, cs, [1.0], jobs=0)

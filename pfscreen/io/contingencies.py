@@ -144,14 +144,6 @@ class ContingencySet:
             return self._doc.error(path, msg)
         return InputError(msg, self.file, path)
 
-    def require_bus_faults(self, what: str) -> None:
-        """Refuse event lists where a study is defined on the paper's bus faults (its
-        continuation and sweep move one fault duration)."""
-        ev = [c for c in self.items if c.events is not None]
-        if ev:
-            raise self._error(ev[0].path, f"{what} takes bus faults (bus and duration); {ev[0].name!r} is an event "
-                                          "list: screen it with `pfscreen screen`")
-
     def check_against(self, case: Case) -> list[str]:
         """Every fault bus must exist in ``case`` and every event list must make sense on
         it (unknown elements, time order, opening what is open, ...: an InputError naming

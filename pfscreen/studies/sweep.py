@@ -7,6 +7,12 @@ cutting plane, as ``optimize``), giving the next gain set λ¹, λ², ...; the s
 continues with it. At every scale the penalties under λ⁰ and under every gain set found
 so far are recorded (the curves of Fig. 7b-d).
 
+Contingencies are bus faults (the paper's) or event lists (an N-1 list: ``pfscreen
+contingencies``), alone or mixed in one file. Each is screened at its own clearing (an
+event list: its events as the file gives them) by the same tasks as the re-optimization
+(``studies/tasks.py``: the spread stability rule; a file's security criteria are not
+applied), so its penalty and status are the ones the optimizer sees.
+
 A scale with no power-flow solution, or whose dispatch lies outside a governor's
 output limits (no equilibrium), ends the sweep; it is recorded as such.
 """
@@ -26,10 +32,10 @@ from pfscreen.engine.system import System
 from pfscreen.errors import InputError, PowerFlowError
 from pfscreen import limits
 from pfscreen.run.executor import Executor, ExecutorSpec, open_executor
-from pfscreen.run.pool import sim_task
 from pfscreen.studies.metrics import p_sys as system_penalty
 from pfscreen.studies.metrics import penalty_of, run_status
 from pfscreen.studies.optimization import OptimizeOptions, Optimizer
+from pfscreen.studies.tasks import ContingencyTasks
 
 
 def parse_scales(text: str) -> np.ndarray:
@@ -104,7 +110,6 @@ def sweep(case: Case, cset: ContingencySet, scales, *, gains=None, jobs: int | N
     """Run the load sweep. ``done`` holds ScaleRecord dicts and gain sets of a previous,
     interrupted run (from the output file) to continue from. Simulations run on ``pool``
     or an executor opened for the call (``executor``, ``jobs``: as ``screen``)."""
-    cset.require_bus_faults("sweep-load")
     cset.check_against(case)
     names = case.gain_names()
     lam0 = np.zeros(len(names)) if gains is None else np.asarray(gains, dtype=float)
@@ -144,8 +149,10 @@ def sweep(case: Case, cset: ContingencySet, scales, *, gains=None, jobs: int | N
                 if on_scale:
                     on_scale(rec, _sets(sets, found_at, names))
                 break
-            # every gain set found so far at this scale (one batch), λ⁰ first
-            tasks = [sim_task(s, c.bus, c.duration, c.x, lam) for lam in sets for c in cset]
+            # every gain set found so far at this scale (one batch), λ⁰ first; each contingency
+            # at its own clearing, as the re-optimization screens it
+            ct = ContingencyTasks(cs, cset)
+            tasks = [ct.sim(i, lam) for lam in sets for i in range(len(cset))]
             out = pool.map(tasks)
             n0 = len(out)
             P = np.array([penalty_of(r, m_bar) for r in out]).reshape(len(sets), len(cset))
