@@ -69,6 +69,20 @@ def test_bad_number_exit_2(args, what, tmp_path):
     assert time.perf_counter() - t0 < 5.0
 
 
+@pytest.mark.parametrize("command", [["screen"], ["optimize"], ["sweep-load", "--scales", "1:1:0.1"]],
+                         ids=["screen", "optimize", "sweep-load"])
+def test_late_event_bounds_the_run(command, tmp_path):
+    """An event list's last event sets its run's length: a trip at 3500 s at a 1 ms step
+    (3.5e6 steps) is refused at once by every study, as a fault that long would be."""
+    f = tmp_path / "late.yaml"
+    f.write_text("contingencies:\n  - {name: late, threshold: 0.02, events: [{t: 3500.0, trip_generator: G4}]}\n")
+    t0 = time.perf_counter()
+    r = cli(command[0], "ieee11", f, *command[1:], "--step", "0.001", "-j", 1)
+    assert r.exit_code == 2, r.output
+    assert "run length: 3505 s at a step of 0.001 s is 3.5e+06 steps" in r.output, r.output
+    assert time.perf_counter() - t0 < 5.0
+
+
 @pytest.mark.parametrize("field, value, what", [
     ("fault", "{time: 1.0e308}", "fault.time"),
     ("metric", "{T: 1.0e308}", "metric.T"),

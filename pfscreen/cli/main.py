@@ -379,7 +379,7 @@ def optimize(case_name, faults_name, jobs, warm_start, bounds, max_iterations, m
     cset = _load_faults(faults_name, case)
     lo, hi = parse_bounds(bounds) if bounds else (-DEFAULT_BOUND, DEFAULT_BOUND)
     mopts = metric_options(case, alpha, T, tau, m_bar)
-    limits.check_case(case, mopts, step, max([c.duration for c in cset] + [CCT_MAX]))
+    limits.check_case(case, mopts, step, max(cset.span(case), CCT_MAX))
     gpath = gains_out or (str(output)[:-3] + ".gains.yaml" if output and str(output).endswith(".h5")
                           else (f"{output}.gains.yaml" if output else None))
     if gpath:
@@ -512,7 +512,7 @@ def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_ite
     oo = OptimizeOptions(bounds=(lo, hi), max_iterations=max_iterations, max_simulations=max_simulations,
                          gradient=gradient)
     mopts = metric_options(case, alpha, T, tau, m_bar)
-    limits.check_case(case, mopts, step, max([c.duration for c in cset] + [CCT_MAX]))
+    limits.check_case(case, mopts, step, max(cset.span(case), CCT_MAX))
     lam0 = list(case.gains().values())
     options = {"scales": scales, "step": step, "metric": mopts.__dict__, "initial_gains": case.gains(),
                "bounds": [lo, hi], "max_iterations": max_iterations, "max_simulations": max_simulations,

@@ -168,6 +168,13 @@ class ContingencySet:
                                 "incomplete)")
         return warnings
 
+    def span(self, case: Case) -> float:
+        """How long past ``case``'s fault time the longest disturbance lasts, s: a bus
+        fault's duration, an event list's clearing or last event. With the metric window it
+        makes the longest run, which ``limits.check_case`` bounds."""
+        return max([c.duration for c in self.items]
+                   + [max(e.t for e in c.events) - case.fault_time for c in self.items if c.events], default=0.0)
+
     def with_durations(self, durations) -> "ContingencySet":
         return replace(self, items=tuple(replace(c, duration=float(d)) for c, d in zip(self.items, durations)))
 

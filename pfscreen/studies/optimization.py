@@ -325,7 +325,7 @@ def optimize(case: Case, cset: ContingencySet, *, gains=None, jobs: int | None =
     on ``pool`` or an executor opened for the call (``executor``, ``jobs``: as ``screen``)."""
     own = pool is None
     pool = pool or open_executor(case, options, metric, jobs, executor)
-    limits.check_case(case, pool.metric, pool.options.h, max([c.duration for c in cset] + [CCT_MAX]))
+    limits.check_case(case, pool.metric, pool.options.h, max(cset.span(case), CCT_MAX))
     if own:
         pool.__enter__()
     try:

@@ -188,8 +188,7 @@ def check_screen_options(case: Case, cset: ContingencySet, metric, options, *, c
         raise InputError("must be between 0 and 1", None, "--calibrate-fraction")
     if scan is not None and len(scan) > limits.MAX_SCAN_POINTS:
         raise InputError(f"more than {limits.MAX_SCAN_POINTS} points", None, "--scan")
-    longest = max([c.duration for c in cset] + ([float(np.max(scan))] if scan is not None and len(scan) else [])
-                  + [cct_max] + [max(e.t for e in c.events) - case.fault_time for c in cset if c.events])
+    longest = max([cset.span(case), cct_max] + ([float(np.max(scan))] if scan is not None and len(scan) else []))
     limits.check_case(case, metric, getattr(options, "h", None), longest)
 
 

@@ -34,7 +34,7 @@ from pfscreen import limits
 from pfscreen.run.executor import Executor, ExecutorSpec, open_executor
 from pfscreen.studies.metrics import p_sys as system_penalty
 from pfscreen.studies.metrics import penalty_of, run_status
-from pfscreen.studies.optimization import OptimizeOptions, Optimizer
+from pfscreen.studies.optimization import CCT_MAX, OptimizeOptions, Optimizer
 from pfscreen.studies.tasks import ContingencyTasks
 
 
@@ -127,7 +127,7 @@ def sweep(case: Case, cset: ContingencySet, scales, *, gains=None, jobs: int | N
         sims = int(sum(r.simulations for r in records))
     own = pool is None
     pool = pool or open_executor(case, options, metric, jobs, executor)
-    limits.check_case(case, pool.metric, pool.options.h, max([c.duration for c in cset] + [2.0]))
+    limits.check_case(case, pool.metric, pool.options.h, max(cset.span(case), CCT_MAX))
     stopped = ""
     try:
         if own:
