@@ -193,3 +193,12 @@ def test_reader_fails_only_with_input_error(text):
     except yaml.YAMLError:
         raise AssertionError(f"accepted what PyYAML refuses: {text!r}") from None
     assert got == ref or got != got, (text, got, ref)
+
+
+@pytest.mark.parametrize("text", ["<<", "- <<\n", "a: <<\n", "[<<, 1]"])
+def test_a_merge_key_anywhere_but_a_key_is_refused(text):
+    """Found by the fuzz test above: PyYAML refuses '<<' as a value; so does the reader."""
+    with pytest.raises(yaml.YAMLError):
+        _reference(text)
+    with pytest.raises(InputError, match="merge key"):
+        read_yaml("x.yaml", text)

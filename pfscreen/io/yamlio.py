@@ -236,6 +236,9 @@ class _Builder:
 
     def _put(self, stack, value, sub, depth, mark, result):
         """Place a finished value into the open container (or return it as the document)."""
+        if value is _MERGE_KEY and not (stack and stack[-1][0] and stack[-1][5] is _NOKEY):
+            # PyYAML has no constructor for a merge tag anywhere but as a mapping key
+            raise self.fail("'<<' (a merge key) may only be a mapping key", mark, self._path(stack))
         if not stack:
             return (value, sub)
         f = stack[-1]
