@@ -19,12 +19,13 @@ evaluated pointwise at every Newton iterate, so the residual stays continuous an
 its slope changes) may be stepped over instead (``Options.locate_kinks = False``): a
 kink inside a step costs that step one order of local error, O(h²), so the method stays
 second order globally, and each kink not located saves two to three factorizations
-(ACTIVSg2000's stabilizer clips are crossed hundreds of times per run: 2.3× fewer
-factorizations). The constant can be large where a stiff loop's slope changes by its
-gain: ieee14's bus fault moves 4.9e-3 rad from a fine-step reference instead of 4.4e-4,
-against 3.4e-3 instead of 2.2e-3 rad on an ACTIVSg2000 line fault (docs/validation.md); so
-locating stays the default. A mode switch (a non-windup limit, a cut-off) changes the residual
-discontinuously and is always located. Events (faults, switching, trips) are applied between calls to ``advance``:
+(ACTIVSg2000's stabilizer clips are crossed hundreds of times per run: 2.4× fewer
+factorizations). The constant depends on the loop behind the clip: ieee14's bus fault moves 4.9e-3 rad from a fine-step reference instead of 4.4e-4,
+against 3.4e-3 instead of 2.2e-3 rad on an ACTIVSg2000 line fault (docs/validation.md);
+so locating stays the default. A mode switch (a non-windup limit, a cut-off) changes the
+residual discontinuously and is always located.
+
+Events (faults, switching, trips) are applied between calls to ``advance``:
 the algebraic jump is the same Newton iteration with h = 0 (states held), so both the
 pre- and post-event points are recorded at the same t.
 
