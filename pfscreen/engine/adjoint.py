@@ -618,10 +618,6 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
     return True
 
 
-def _mode_index(system) -> np.ndarray:
-    return system.mode_index()
-
-
 def _unit_buffers(system):
     """A copy of system.UN with its own signal, signal-gradient and local-Jacobian arrays,
     one local column wider (the DPREF column)."""
@@ -828,7 +824,7 @@ def gains_gradient(system, traj, dJw: np.ndarray, dJv: np.ndarray, k_stop: int =
     grad = np.zeros(len(system.m_lam))
     stats = np.zeros(4, np.int64)
     _, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, _, _ = traj.topology
-    midx = _mode_index(system)
+    midx = system.mode_index()
     nmode = len(midx)
     seg = np.ascontiguousarray(traj.segment, dtype=np.int64)
     if traj.modes is not None and traj.modes[0].shape == (n, nmode):
