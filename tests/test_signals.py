@@ -91,3 +91,44 @@ def test_sigterm_to_a_worker_no_traceback(tmp_path):
     _, err = p.communicate(timeout=300)
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     assert p.returncode == 3, err           # bus 7 violates its margin (and the lost task failed)
+
+
+def test_fork_handler_starts_no_thread_and_workers_watch_their_parent():
+    """The fork handler runs before h5py's, which releases h5py's global lock in the
+    child: a thread started there (Thread.start waits for it) could meet a garbage
+    collection that needs that lock, and the worker hung. The watch thread must start
+    in the worker's initializer instead."""
+    from pfscreen.run import pool as P
+    r, w = os.pipe()
+    P._FORKING["parent"] = os.getpid()
+    try:
+        pid = os.fork()
+        if pid == 0:                                    # the child: report, then leave
+            import threading
+            names = ",".join(t.name for t in threading.enumerate())
+            os.write(w, f"{names};{P._WATCH['parent']}".encode())
+            os._exit(0)
+    finally:
+        P._FORKING["parent"] = None
+    os.close(w)
+    names, watched = os.read(r, 4096).decode().split(";")
+    os.waitpid(pid, 0)
+    os.close(r)
+    assert "pfscreen-parent-watch" not in names
+    assert watched == str(os.getpid())                  # left for the initializer
+
+    # a real worker: the initializer started the watch
+    from pfscreen.case import load_case
+    case = load_case("ieee11")
+    with P.Pool(case, jobs=1) as pool:
+        ex = pool._executor(1)
+        try:
+            names = ex.submit(_thread_names).result(timeout=60)
+        finally:
+            ex.shutdown()
+    assert "pfscreen-parent-watch" in names
+
+
+def _thread_names():
+    import threading
+    return [t.name for t in threading.enumerate()]

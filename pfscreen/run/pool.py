@@ -16,7 +16,10 @@ default action on SIGTERM (no inherited Python handler, so no traceback when the
 stops it), both set right after the fork. A worker dies with its parent: on Linux the
 kernel kills it when the parent dies (``PR_SET_PDEATHSIG``), and everywhere a watch
 thread ends it once its parent process is gone, so a ``kill -9`` of the parent never
-leaves workers running or holding its stdout. When ``map`` is interrupted (Ctrl-C,
+leaves workers running or holding its stdout. The watch thread starts in the worker's
+initializer, not in the fork handler: other libraries' fork handlers run after ours (h5py
+releases its global lock there), and ``Thread.start`` waits for the new thread, which can
+meet a garbage collection that finalizes an inherited h5py object and needs that lock. When ``map`` is interrupted (Ctrl-C,
 SIGTERM, any exception) the workers are killed at once rather than left to finish
 their current tasks.
 """
@@ -48,6 +51,7 @@ def default_jobs() -> int:
 # worker side
 
 _FORKING = {"parent": None}      # set while a Pool starts workers: the parent's pid
+_WATCH = {"parent": None}        # in a forked worker: the parent its initializer watches
 
 
 def _after_fork_in_child() -> None:
@@ -58,9 +62,11 @@ def _after_fork_in_child() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)      # the parent handles Ctrl-C
     signal.signal(signal.SIGTERM, signal.SIG_DFL)     # stopped quietly, without the parent's handler
     _die_with_parent(parent)
+    _WATCH["parent"] = parent       # no thread here: see the module doc
 
 
 def _die_with_parent(parent: int) -> None:
+    """Ask the kernel to kill this process with ``parent``; exit now if it is gone."""
     if sys.platform.startswith("linux"):
         try:
             import ctypes
@@ -71,6 +77,10 @@ def _die_with_parent(parent: int) -> None:
     if os.getppid() != parent:                          # the parent died before prctl
         os._exit(1)
 
+
+def _watch_parent(parent: int) -> None:
+    """A daemon thread that ends this process once ``parent`` is gone (where there is
+    no PR_SET_PDEATHSIG, or it was reset by an exec)."""
     def watch():
         import time
         while True:
@@ -108,6 +118,9 @@ def _init_worker(case, options, metric, ignore_sigint=True):
     if ignore_sigint:
         signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent handles Ctrl-C
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    parent, _WATCH["parent"] = _WATCH["parent"], None
+    if parent is not None:
+        _watch_parent(parent)
     _W.clear()
     _W.update(worker_state(case, options, metric))
     # a fork inherits the parent's warm-up Simulator for this very case: reuse it
