@@ -59,7 +59,7 @@ from numba import njit
 
 from pfscreen.engine import unitlu
 from pfscreen.engine.integrator import GROWTH, _copy
-from pfscreen.engine.kernels import DPCOL, _load_block, build_and_factor, evaluate
+from pfscreen.engine.kernels import DPCOL, _load_block, build_and_factor, evaluate, jacobian_masks
 from pfscreen.models.base import JAC, SIG, UPDATE
 from pfscreen.network.sparse import solve_transposed
 
@@ -70,7 +70,7 @@ TRAP, JUMP = 1, 2
 @njit(cache=True, error_model="numpy")
 def newton_solve_t(R, UN, LU, EL, nx):
     """Solve (Newton matrix)ᵀ μ = R in place, with the factors of build_and_factor."""
-    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg) = UN
+    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg, _gm, _jm) = UN
     (lu, dinv, order, diag, nb_ptr, nb_bus, nb_low, nb_up, tr_ptr, tr, y_slot, u_slot) = LU
     (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw) = EL
     ng = u_bus.shape[0]
@@ -134,7 +134,7 @@ def _held(jl, F, UN, mask):
     """mask[i] = the differential state i is held at a limit (its applied derivative and
     its Jacobian row are exactly zero: a non-windup limit's lock, whose UPDATE puts the
     state onto the limit, so it no longer depends on anything before)."""
-    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg) = UN
+    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg, _gm, _jm) = UN
     L = jl.shape[2]
     for u in range(u_bus.shape[0]):
         x0, ns = u_xs[u], u_ns[u]
@@ -157,7 +157,7 @@ def _pinned(z, F, UN, FAM, UNs, NET, MON, mode_idx, prior, zbuf, Fs, zc, keep, c
     F = 0, not in mask) is pinned if UPDATE puts it back exactly after a nudge of
     ±1e-7·max(1, |x|) (both ways), from the modes before that UPDATE (``prior``). UNs:
     scratch unit buffers; the modes in place are restored."""
-    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, _s, _s0, _g, _j, x_alg) = UN
+    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, _s, _s0, _g, _j, x_alg, _gm, _jm) = UN
     n = 0
     for u in range(u_bus.shape[0]):
         x0 = u_xs[u]
@@ -199,7 +199,7 @@ def _lambda_term(mu, c, jump, zk, zp, jc, jp, gc, UN, MON, nx, dp_k, dp_p, grad)
     """grad -= μᵀ ∂R/∂λ for the step from zp to zk (c = h/2; jump: c = 0, zp unused) with
     jc, gc the local Jacobian and signal gradients at zk, jp the local Jacobian at zp
     (their last column: ∂/∂DPREF)."""
-    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, _s, _s0, _g, _j, x_alg) = UN
+    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, _s, _s0, _g, _j, x_alg, _gm, _jm) = UN
     m_unit, m_p0, m_on = MON[0], MON[6], MON[7]
     nm = m_unit.shape[0]
     Le = jc.shape[2] - 1
@@ -230,7 +230,7 @@ def _lambda_term(mu, c, jump, zk, zp, jc, jp, gc, UN, MON, nx, dp_k, dp_p, grad)
 def _h_term(mu, Fk, Fp, UN):
     """-μᵀ ∂R/∂h of a trapezoidal step, ∂R/∂h = -(f(z_k) + f(z_{k-1}))/2 on the
     differential rows of live units (a tripped unit's rows are x_k - x_{k-1})."""
-    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, _s, _s0, _g, _j, x_alg) = UN
+    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, _s, _s0, _g, _j, x_alg, _gm, _jm) = UN
     acc = 0.0
     for u in range(u_bus.shape[0]):
         if u_alive[u] == 0.0:
@@ -249,7 +249,7 @@ def matvec_t(mu, c, z, UN, NET, y):
     build (the local Jacobians in UN from evaluate(JAC) at z): unit rows (1 - c·∂f/∂x and
     -c·∂f/∂V for differential states, ∂f/∂z for algebraic ones, identity for a tripped
     unit), network rows (-Y, the loads' -∂I/∂V, the units' kb·∂I/∂z; identity at a dead bus)."""
-    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg) = UN
+    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg, _gm, _jm) = UN
     (y_ptr, y_idx, y_val, dead, ld_ip, ld_iq, ld_sp, ld_sq, vlow, zc_pbus, zc_ibus) = NET
     nb = dead.shape[0]
     nx = z.shape[0] - 2 * nb
@@ -424,7 +424,7 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
     N = Z.shape[1]
     nb = NET[3].shape[0]
     nx = N - 2 * nb
-    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, _s, _s0, _g, _j, x_alg) = UNa
+    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, _s, _s0, _g, _j, x_alg, _gm, _jm) = UNa
     m_unit, m_p0, m_on = MON[0], MON[6], MON[7]
     ng = u_bus.shape[0]
     nm = m_unit.shape[0]
@@ -625,7 +625,8 @@ def _unit_buffers(system):
     sig, gsig, jloc = UN[7], UN[9], UN[10]
     g = np.zeros(gsig.shape[:2] + (gsig.shape[2] + 1,))
     j = np.zeros(jloc.shape[:2] + (jloc.shape[2] + 1,))
-    return UN[:7] + (np.zeros_like(sig), UN[8], g, j, UN[11])
+    gm, jm = jacobian_masks(g, j)
+    return UN[:7] + (np.zeros_like(sig), UN[8], g, j, UN[11], gm, jm)
 
 
 def _zc_unit_vars(system, q):

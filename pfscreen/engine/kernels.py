@@ -82,6 +82,77 @@ def _i8ptr(typingctx, addr):
     return sig, codegen
 
 
+@intrinsic
+def _ctz(typingctx, m):
+    """Index of the lowest set bit of m (m != 0)."""
+    sig = types.int64(types.int64)
+
+    def codegen(context, builder, signature, args):
+        from llvmlite import ir
+        fn = builder.module.declare_intrinsic("llvm.cttz", [ir.IntType(64), ir.IntType(1)])
+        return builder.call(fn, [args[0], ir.Constant(ir.IntType(1), 1)])
+    return sig, codegen
+
+
+# Sparse composition of the local Jacobians. A unit's signal gradients (gsig[s, u, :]) and
+# Jacobian rows (jloc[u, r, :]) are dense rows of local width L but mostly zero (a bus
+# voltage's gradient has 2 entries of 35 on ACTIVSg2000), so evaluate keeps a bit mask of
+# each row's nonzero columns (UN[12], UN[13]; 63 columns per int64 word, so no sign bit):
+# a row is cleared by its old mask, rebuilt from its terms, and the chain rule runs over
+# the set bits only. Entries outside a row's mask are zero: only evaluate writes there.
+MASK_BITS = 63
+
+
+def jacobian_masks(gsig, jloc):
+    """The (zero) nonzero masks of all-zero signal-gradient and local-Jacobian arrays."""
+    nw = (gsig.shape[2] + MASK_BITS - 1) // MASK_BITS
+    return np.zeros(gsig.shape[:2] + (nw,), np.int64), np.zeros(jloc.shape[:2] + (nw,), np.int64)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _set(mrow, j):
+    """Mark column j of a row as (possibly) nonzero."""
+    mrow[j // MASK_BITS] |= np.int64(1) << (j % MASK_BITS)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _clear(row, mrow):
+    """Zero a row where its mask says, and the mask."""
+    for w in range(mrow.shape[0]):
+        m = mrow[w]
+        while m != 0:
+            row[w * MASK_BITS + _ctz(m)] = 0.0
+            m &= m - 1
+        mrow[w] = 0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _chain(row, mrow, a, src, msrc):
+    """row += a · src over src's nonzero columns (the chain rule through one input)."""
+    for w in range(mrow.shape[0]):
+        m = msrc[w]
+        mrow[w] |= m
+        while m != 0:
+            j = w * MASK_BITS + _ctz(m)
+            m &= m - 1
+            row[j] += a * src[j]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _row(a, i, j):
+    """a[i, j, :] of a C-contiguous 3-d array as a view without a reference count (the
+    helpers above take rows: a counted view would cost two atomic operations a call)."""
+    n = a.shape[2]
+    return carray(_f8ptr(a.ctypes.data + 8 * n * (i * a.shape[1] + j)), (n,))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _mrow(a, i, j):
+    """``_row`` of an int64 mask array."""
+    n = a.shape[2]
+    return carray(_i8ptr(a.ctypes.data + 8 * n * (i * a.shape[1] + j)), (n,))
+
+
 # Views into the flat family buffers are made with carray on their address: views without
 # a reference count, which cost a few ns instead of ~25 (the buffers outlive every call:
 # the System holds them).
@@ -105,19 +176,23 @@ def evaluate(z, Fz, flags, FAM, UN, NET, MON, zc):
     """F(z) into Fz (and the switching functions into zc). flags: JAC also composes the
     per-unit local Jacobians; UPDATE re-decides discrete modes (step start)."""
     (kern, meta, fb, jb, ib, calls, zc_off) = FAM
-    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg) = UN
+    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg, gm, jm) = UN
     (y_ptr, y_idx, y_val, dead, ld_ip, ld_iq, ld_sp, ld_sq, vlow, zc_pbus, zc_ibus) = NET
     (m_unit, m_a, m_b, m_yaa, m_yab, m_lam, m_p0, m_on, m_la, m_lb) = MON
     jac = (flags & JAC) != 0
     nb = dead.shape[0]
     nx = z.shape[0] - 2 * nb
     ng = u_bus.shape[0]
+    nw = gm.shape[2]
     # ---- base signals -----------------------------------------------------------
     for r in range(sig.shape[0]):
         for u in range(ng):
             sig[r, u] = sig0[r, u]
     if jac:
-        gsig[:, :, :] = 0.0
+        # the rows set here: cleared (other signals' rows are cleared when their device writes them)
+        for r in (S_VTR, S_VTI, S_VT, S_DPREF):
+            for u in range(ng):
+                _clear(_row(gsig, r, u), _mrow(gm, r, u))
     for u in range(ng):
         b = u_bus[u]
         vr, vi = z[nx + 2 * b], z[nx + 2 * b + 1]
@@ -127,9 +202,13 @@ def evaluate(z, Fz, flags, FAM, UN, NET, MON, zc):
             o = u_ns[u]
             gsig[S_VTR, u, o] = 1.0
             gsig[S_VTI, u, o + 1] = 1.0
+            _set(_mrow(gm, S_VTR, u), o)
+            _set(_mrow(gm, S_VTI, u), o + 1)
             if vt > 0.0:
                 gsig[S_VT, u, o] = vr / vt
                 gsig[S_VT, u, o + 1] = vi / vt
+                _set(_mrow(gm, S_VT, u), o)
+                _set(_mrow(gm, S_VT, u), o + 1)
     for m in range(m_unit.shape[0]):
         u = m_unit[m]
         a, bb = m_a[m], m_b[m]
@@ -147,11 +226,14 @@ def evaluate(z, Fz, flags, FAM, UN, NET, MON, zc):
             gsig[S_DPREF, u, la + 1] += ko * (1j * cia - 1j * va * np.conj(m_yaa[m])).real
             gsig[S_DPREF, u, lb] += ko * (va * np.conj(m_yab[m])).real
             gsig[S_DPREF, u, lb + 1] += ko * (-1j * va * np.conj(m_yab[m])).real
+            for j in (la, la + 1, lb, lb + 1):
+                _set(_mrow(gm, S_DPREF, u), j)
     L = gsig.shape[2]
     if jac and (flags & DPCOL):
         # the adjoint's extra local column: ∂/∂DPREF of every signal and of jloc
         for u in range(ng):
             gsig[S_DPREF, u, L - 1] = 1.0
+            _set(_mrow(gm, S_DPREF, u), L - 1)
     fbase, jbase, ibase = fb.ctypes.data, jb.ctypes.data, ib.ctypes.data
     # ---- family calls in order (a family's first call of an evaluation takes UPDATE) ----
     first = 0
@@ -164,11 +246,19 @@ def evaluate(z, Fz, flags, FAM, UN, NET, MON, zc):
                 sig[S_PE, u] = vr * ir + vi * ii
                 sig[S_QE, u] = vi * ir - vr * ii
                 if jac:
-                    for j in range(L):
-                        gsig[S_PE, u, j] = (ir * gsig[S_VTR, u, j] + vr * gsig[S_ITR, u, j]
-                                            + ii * gsig[S_VTI, u, j] + vi * gsig[S_ITI, u, j])
-                        gsig[S_QE, u, j] = (ir * gsig[S_VTI, u, j] + vi * gsig[S_ITR, u, j]
-                                            - ii * gsig[S_VTR, u, j] - vr * gsig[S_ITI, u, j])
+                    _clear(_row(gsig, S_PE, u), _mrow(gm, S_PE, u))
+                    _clear(_row(gsig, S_QE, u), _mrow(gm, S_QE, u))
+                    for w in range(nw):
+                        m = gm[S_VTR, u, w] | gm[S_ITR, u, w] | gm[S_VTI, u, w] | gm[S_ITI, u, w]
+                        gm[S_PE, u, w] = m
+                        gm[S_QE, u, w] = m
+                        while m != 0:
+                            j = w * MASK_BITS + _ctz(m)
+                            m &= m - 1
+                            gsig[S_PE, u, j] = (ir * gsig[S_VTR, u, j] + vr * gsig[S_ITR, u, j]
+                                                + ii * gsig[S_VTI, u, j] + vi * gsig[S_ITI, u, j])
+                            gsig[S_QE, u, j] = (ir * gsig[S_VTI, u, j] + vi * gsig[S_ITR, u, j]
+                                                - ii * gsig[S_VTR, u, j] - vr * gsig[S_ITI, u, j])
             continue
         mt = meta[fi]
         nd, ns, ni, no, nz, nm, npar = mt[M_N], mt[M_NS], mt[M_NU], mt[M_NY], mt[M_NZ], mt[M_NM], mt[M_NP]
@@ -216,17 +306,20 @@ def evaluate(z, Fz, flags, FAM, UN, NET, MON, zc):
             if jac:
                 for d in range(nd):
                     u = unit[d]
+                    x0 = u_xs[u]
                     for o in range(no):
-                        g = gsig[out[o], u]
-                        g[:] = 0.0
+                        g, gmr = _row(gsig, out[o], u), _mrow(gm, out[o], u)
+                        _clear(g, gmr)
                         for s in range(ns):
-                            g[xidx[s, d] - u_xs[u]] += yx[d, o, s]
+                            v = yx[d, o, s]
+                            if v != 0.0:
+                                j = xidx[s, d] - x0
+                                g[j] += v
+                                _set(gmr, j)
                         for i in range(ni):
-                            w = yu[d, o, i]
-                            if w != 0.0:
-                                gi = gsig[inp[i], u]
-                                for j in range(L):
-                                    g[j] += w * gi[j]
+                            a = yu[d, o, i]
+                            if a != 0.0:
+                                _chain(g, gmr, a, _row(gsig, inp[i], u), _mrow(gm, inp[i], u))
         if phase & F:
             for d in range(nd):
                 for s in range(ns):
@@ -240,16 +333,18 @@ def evaluate(z, Fz, flags, FAM, UN, NET, MON, zc):
                     u = unit[d]
                     x0 = u_xs[u]
                     for s in range(ns):
-                        row = jloc[u, xidx[s, d] - x0]
-                        row[:] = 0.0
+                        row, jmr = _row(jloc, u, xidx[s, d] - x0), _mrow(jm, u, xidx[s, d] - x0)
+                        _clear(row, jmr)
                         for s2 in range(ns):
-                            row[xidx[s2, d] - x0] += jx[d, s, s2]
+                            v = jx[d, s, s2]
+                            if v != 0.0:
+                                j = xidx[s2, d] - x0
+                                row[j] += v
+                                _set(jmr, j)
                         for i in range(ni):
-                            w = ju[d, s, i]
-                            if w != 0.0:
-                                gi = gsig[inp[i], u]
-                                for j in range(L):
-                                    row[j] += w * gi[j]
+                            a = ju[d, s, i]
+                            if a != 0.0:
+                                _chain(row, jmr, a, _row(gsig, inp[i], u), _mrow(gm, inp[i], u))
     # ---- tripped units: states frozen, no current ----------------------------------
     for u in range(ng):
         if u_alive[u] == 0.0:
@@ -342,7 +437,7 @@ def build_and_factor(cc, z, UN, NET, LU, EL):
     every unit eliminated (EL keeps the sparse LU of A_xx (``engine/unitlu.py``),
     B = A_xx⁻¹ A_xy, C = ∂I/∂x), the network matrix assembled and factorized. False if
     a block is singular."""
-    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg) = UN
+    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg, _gm, _jm) = UN
     (y_ptr, y_idx, y_val, dead, ld_ip, ld_iq, ld_sp, ld_sq, vlow, zc_pbus, zc_ibus) = NET
     (lu, dinv, order, diag, nb_ptr, nb_bus, nb_low, nb_up, tr_ptr, tr, y_slot, u_slot) = LU
     (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw) = EL
@@ -421,7 +516,7 @@ def build_and_factor(cc, z, UN, NET, LU, EL):
 @njit(cache=True, error_model="numpy")
 def newton_solve(R, UN, LU, EL, nx):
     """Solve (Newton matrix) Δ = R in place for R = [R_x; R_y]."""
-    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg) = UN
+    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg, _gm, _jm) = UN
     (lu, dinv, order, diag, nb_ptr, nb_bus, nb_low, nb_up, tr_ptr, tr, y_slot, u_slot) = LU
     (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw) = EL
     ng = u_bus.shape[0]

@@ -49,6 +49,11 @@ def _kernel_list(kernels):
     return L
 
 
+def _jacobian_masks(gsig, jloc):
+    from pfscreen.engine.kernels import jacobian_masks
+    return jacobian_masks(gsig, jloc)
+
+
 def _kernel(fam):
     """The family's kernel compiled for the common signature (cached on disk by numba)."""
     from numba.core.errors import NumbaExperimentalFeatureWarning
@@ -550,7 +555,7 @@ class System:
         self.u_alive = np.ones(ng)
         self.sig0_run = self.sig0.copy()
         self.UN = (self.unit_bus, self.kb.astype(float), self.u_xs, self.u_ns, self.u_nbl, self.u_lb, self.u_alive,
-                   self.sig, self.sig0_run, self.gsig, self.jloc, self.x_alg)
+                   self.sig, self.sig0_run, self.gsig, self.jloc, self.x_alg) + _jacobian_masks(self.gsig, self.jloc)
         self.y_val = np.zeros(len(self.y_idx), complex)
         nb = self.nb
         self.dead = np.zeros(nb)
