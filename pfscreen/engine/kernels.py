@@ -31,6 +31,7 @@ from numba.typed import List
 
 from pfscreen.engine import unitlu
 from pfscreen.models.base import F, JAC, KERNEL_SIG, SIG, UPDATE, Y
+from pfscreen.models.scratch import f8ptr as _f8ptr, i8ptr as _i8ptr
 from pfscreen.network.sparse import factor, solve
 
 S_VTR, S_VTI, S_VT, S_ITR, S_ITI = SIG["VTR"], SIG["VTI"], SIG["VT"], SIG["ITR"], SIG["ITI"]
@@ -60,26 +61,6 @@ def kernel_list_append(lst, f):
 (M_N, M_NS, M_NU, M_NY, M_NZ, M_NM, M_NP, O_P, O_X, O_U, O_FO, O_YO, O_ZC, O_MODE,
  O_JX, O_JU, O_YX, O_YU, O_XIDX, O_UNIT, O_IN, O_OUT) = range(22)
 N_META = 22
-
-
-@intrinsic
-def _f8ptr(typingctx, addr):
-    """The address (int) as a float64 pointer."""
-    sig = types.CPointer(types.float64)(types.intp)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
-    return sig, codegen
-
-
-@intrinsic
-def _i8ptr(typingctx, addr):
-    """The address (int) as an int64 pointer."""
-    sig = types.CPointer(types.int64)(types.intp)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int64)))
-    return sig, codegen
 
 
 @intrinsic

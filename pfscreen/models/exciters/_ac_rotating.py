@@ -34,6 +34,7 @@ from pfscreen.models.exciters._ac_common import (SATURATION, g_lag, g_lin1, g_li
                                                  g_zero, invert_rectifier, lag_res, order_problems, params,
                                                  Problems, rectified, sat_product, sat_product_np,
                                                  saturation_problems, two_point_saturation)
+from pfscreen.models.scratch import keep, noref
 
 CANON = ("C_TR", "C_TB", "C_TC", "C_KA", "C_TA", "C_VAMAX", "C_VAMIN", "C_VRMAX", "C_VRMIN",
          "C_TE", "C_KF", "C_TF", "C_KC", "C_KD", "C_KE", "C_KB", "C_KH", "C_KL", "C_VLR",
@@ -50,7 +51,8 @@ OPEN = 1e30                   # an open limit (a clip or gate that never acts)
 def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     jac = (flags & JAC) != 0
     b = p.shape[0] - NC       # the canonical rows are the last NC rows of p
-    G = g_new(NR, NS + NU)
+    G_ = g_new(NR, NS + NU)
+    G = noref(G_)                        # models/scratch.py
     for k in range(x.shape[1]):
         vt, ifd, vs, dvref = u[0, k], u[1, k], u[2, k], u[3, k]
         tr, tb, ta, te, tf = p[b + TR, k], p[b + TB, k], p[b + TA, k], p[b + TE, k], p[b + TF, k]
@@ -131,6 +133,7 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
                 g_lag(G, 18, tr, 5, 0)                                              # f VC
                 for s, row in ((0, 18), (1, 13), (2, 14), (3, 16), (4, 17)):
                     g_store(G, row, k, s, Jx, Ju)
+    keep(G_)
 
 
 def initialize(p, sig, model, npar, sat_rows, va_label, va_names, vr_names):

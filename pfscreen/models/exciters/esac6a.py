@@ -56,6 +56,7 @@ from pfscreen.models.exciters._ac_common import (SATURATION, g_lag, g_lin1, g_li
                                                  invert_rectifier, lag_res, order_problems, params, Problems,
                                                  rectified, sat_product, sat_product_np, saturation_problems,
                                                  two_point_saturation)
+from pfscreen.models.scratch import keep, noref
 
 (TR, KA, TA, TK, TB, TC, VAMAX, VAMIN, VRMAX, VRMIN, TE, VFELIM, KH, VHMAX, TH, TJ, KC, KD,
  KE, E1, SE1, E2, SE2, VREF, SA, SB) = range(26)
@@ -66,7 +67,8 @@ NR = NS + NU + 13
 @njit(cache=True)
 def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     jac = (flags & JAC) != 0
-    G = g_new(NR, NS + NU)
+    G_ = g_new(NR, NS + NU)
+    G = noref(G_)                        # models/scratch.py
     for k in range(x.shape[1]):
         vt, ifd, vs, dvref = u[0, k], u[1, k], u[2, k], u[3, k]
         tr, ta, tb, th, te = p[TR, k], p[TA, k], p[TB, k], p[TH, k], p[TE, k]
@@ -149,6 +151,7 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
                 g_lag(G, 21, tr, 5, 0)                                              # f VC
                 for s, row in ((0, 21), (1, 11), (2, 14), (3, 17), (4, 20)):
                     g_store(G, row, k, s, Jx, Ju)
+    keep(G_)
 
 
 def initialize(p, sig):

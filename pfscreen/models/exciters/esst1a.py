@@ -33,6 +33,7 @@ from pfscreen.models.base import F, JAC, UPDATE, Y, Family, InitError, Param
 from pfscreen.models.blocks import band_zc, clip, inside
 from pfscreen.models.exciters._dc_common import (exc_params, exc_signals, leadlag_any, limit_problems, limited_lag,
                                                   st_chain_row, st_efd_clip, transducer, washout_any)
+from pfscreen.models.scratch import keep, noref
 
 (UEL, VOS, TR, VIMAX, VIMIN, TC, TB, TC1, TB1, KA, TA, VAMAX, VAMIN, VRMAX, VRMIN, KC, KF, TF, KLR, ILR,
  VREF) = range(21)
@@ -43,9 +44,8 @@ C_VM, C_L1, C_L2, C_VA, C_XF, C_VT, C_VS, C_DV, C_IFD = range(9)
 @njit(cache=True)
 def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     jac = (flags & JAC) != 0
-    g = np.zeros(9)
-    dvi = np.zeros(9)
-    dw1 = np.zeros(9)
+    g_, dvi_, dw1_ = np.zeros(9), np.zeros(9), np.zeros(9)
+    g, dvi, dw1 = noref(g_), noref(dvi_), noref(dw1_)    # models/scratch.py
     for k in range(x.shape[1]):
         vm, x1, x2, va, xf = x[0, k], x[1, k], x[2, k], x[3, k], x[4, k]
         vt, vs, dvref, ifd = u[0, k], u[1, k], u[2, k], u[3, k]
@@ -110,6 +110,7 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
                 Jx[k, 4, 3] = dfxf_ds
                 Ju[k, 4, 1] = dfxf_ds * vos2
                 Ju[k, 4, 3] = -dfxf_ds * dilr
+    keep((g_, dvi_, dw1_))
 
 
 def initialize(p, sig):

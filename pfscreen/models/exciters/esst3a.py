@@ -45,6 +45,7 @@ from pfscreen.models.blocks import band_zc, clip, inside, nonwindup_mode, nonwin
 from pfscreen.models.exciters._ac_common import (ST_INPUTS, g_lag, g_lin1, g_lin2, g_lin3, g_new, g_store,
                                                  g_store_y, g_zero, lag_res, order_problems, params,
                                                  source_vb, st_inputs, st_start)
+from pfscreen.models.scratch import keep, noref
 
 (TR, VIMAX, VIMIN, KM, TC, TB, KA, TA, VRMAX, VRMIN, KG, KP, KI, VBMAX, KC, XL, VGMAX, THETAP,
  TM, VMMAX, VMMIN, VREF) = range(22)
@@ -55,7 +56,8 @@ NR = NS + NU + 12
 @njit(cache=True)
 def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     jac = (flags & JAC) != 0
-    G = g_new(NR, NS + NU)
+    G_ = g_new(NR, NS + NU)
+    G = noref(G_)                        # models/scratch.py
     for k in range(x.shape[1]):
         vtr, vti, vt, itr, iti, ifd, vs, dvref = st_inputs(u, k)
         tr, tb, ta, tm = p[TR, k], p[TB, k], p[TA, k], p[TM, k]
@@ -125,6 +127,7 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
                 g_lag(G, 21, tr, 6, 0)                                              # f VC
                 for s, row in ((0, 21), (1, 17), (2, 18), (3, 20)):
                     g_store(G, row, k, s, Jx, Ju)
+    keep(G_)
 
 
 def initialize(p, sig):

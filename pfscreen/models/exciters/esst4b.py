@@ -54,6 +54,7 @@ from pfscreen.models.blocks import clip, inside, nonwindup_mode
 from pfscreen.models.exciters._ac_common import (ST_INPUTS, g_lag, g_lin1, g_lin2, g_lin3, g_new, g_store,
                                                  g_store_y, lag_res, order_problems, params, pi_zc, source_vb,
                                                  st_inputs, st_start)
+from pfscreen.models.scratch import keep, noref
 
 (TR, KPR, KIR, VRMAX, VRMIN, TA, KPM, KIM, VMMAX, VMMIN, KG, KP, KI, VBMAX, KC, XL, THETAP,
  VREF) = range(18)
@@ -64,7 +65,8 @@ NR = NS + NU + 12
 @njit(cache=True)
 def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     jac = (flags & JAC) != 0
-    G = g_new(NR, NS + NU)
+    G_ = g_new(NR, NS + NU)
+    G = noref(G_)                        # models/scratch.py
     for k in range(x.shape[1]):
         vtr, vti, vt, itr, iti, ifd, vs, dvref = st_inputs(u, k)
         vc, xr, va, xm = x[0, k], x[1, k], x[2, k], x[3, k]
@@ -115,6 +117,7 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
                 g_lag(G, 21, tr, 6, 0)                                              # f VC
                 for s, row in ((0, 21), (1, 17), (2, 19), (3, 20)):
                     g_store(G, row, k, s, Jx, Ju)
+    keep(G_)
 
 
 def initialize(p, sig):

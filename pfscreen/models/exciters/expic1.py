@@ -54,6 +54,7 @@ from pfscreen.models.exciters._ac_common import (SATURATION, ST_INPUTS, availabl
                                                  params, pi_zc, Problems, sat_product, sat_product_np,
                                                  saturation_problems, source_vb, st_inputs,
                                                  two_point_saturation)
+from pfscreen.models.scratch import keep, noref
 
 (TR, KA, TA1, VR1, VR2, TA2, TA3, TA4, VRMAX, VRMIN, KF, TF1, TF2, EFDMAX, EFDMIN, KE, TE,
  E1, SE1, E2, SE2, KP, KI, KC, VREF, SA, SB) = range(27)
@@ -70,7 +71,8 @@ def _first_nonzero(a, b):
 @njit(cache=True)
 def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     jac = (flags & JAC) != 0
-    G = g_new(NR, NS + NU)
+    G_ = g_new(NR, NS + NU)
+    G = noref(G_)                        # models/scratch.py
     for k in range(x.shape[1]):
         vtr, vti, vt, itr, iti, ifd, vs, dvref = st_inputs(u, k)
         vc, xa, x2, x3, w, z, efd = x[0, k], x[1, k], x[2, k], x[3, k], x[4, k], x[5, k], x[6, k]
@@ -144,6 +146,7 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
                 g_lag(G, 29, tr, 9, 0)                                              # f VC
                 for s, row in ((0, 29), (1, 18), (2, 21), (3, 22), (4, 23), (5, 24), (6, 28)):
                     g_store(G, row, k, s, Jx, Ju)
+    keep(G_)
 
 
 def initialize(p, sig):

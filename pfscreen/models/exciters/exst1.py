@@ -32,6 +32,7 @@ from pfscreen.models.base import F, JAC, Y, Family, InitError
 from pfscreen.models.blocks import band_zc, clip, inside
 from pfscreen.models.exciters._dc_common import (exc_params, exc_signals, lag_any, leadlag_any, limit_problems, st_chain_row,
                                                   st_efd_clip, transducer, washout_any)
+from pfscreen.models.scratch import keep, noref
 
 TR, VIMAX, VIMIN, TC, TB, KA, TA, VRMAX, VRMIN, KC, KF, TF, VREF = range(13)
 # gradient columns: states vm xll va xf, then inputs VT VS DVREF IFD
@@ -41,7 +42,8 @@ C_VM, C_LL, C_VA, C_XF, C_VT, C_VS, C_DV, C_IFD = range(8)
 @njit(cache=True)
 def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     jac = (flags & JAC) != 0
-    g = np.zeros(8)
+    g_ = np.zeros(8)
+    g = noref(g_)                        # models/scratch.py
     for k in range(x.shape[1]):
         vm, xll, va, xf = x[0, k], x[1, k], x[2, k], x[3, k]
         vt, vs, dvref, ifd = u[0, k], u[1, k], u[2, k], u[3, k]
@@ -75,6 +77,7 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
                 Jx[k, 2, 2] = g[C_VA]
                 Jx[k, 3, 3] = dfxf_dxf
                 Jx[k, 3, 2] = dfxf_dva
+    keep(g_)
 
 
 def initialize(p, sig):

@@ -75,6 +75,7 @@ from pfscreen.models.base import F, JAC, UPDATE, Y, Family, InitError, Param
 from pfscreen.models.blocks import band_zc, inside, nonwindup_mode, nonwindup_zc
 from pfscreen.models.governors.common import (deadband, inv_t, ll_ratio, negative, ordered, problems,
                                               require_within, scatter, zero_tc)
+from pfscreen.models.scratch import keep, noref
 
 (RSELECT, FLAG, R, TPELEC, MAXERR, MINERR, KPGOV, KIGOV, KDGOV, TDGOV, VMAX, VMIN, TACT, KTURB, WFNL,
  TB, TC, TENG, TFLOAD, KPLOAD, KILOAD, LDREF, DM, ROPEN, RCLOSE, KIMW, ASET, KA, TA, TRATE, DB, TSA,
@@ -94,10 +95,12 @@ def _limiter_on(p, k):
 @njit(cache=True)
 def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     jac = (flags & JAC) != 0
-    ev = np.zeros((NV, NV))
+    ev_ = np.zeros((NV, NV))
+    ev = noref(ev_)                      # models/scratch.py
     for j in range(NV):
         ev[j, j] = 1.0
-    rows = np.zeros((NS, NV))
+    rows_ = np.zeros((NS, NV))
+    rows = noref(rows_)
     for k in range(x.shape[1]):
         trate = p[TRATE, k]
         ratio = p[MBASE, k] / trate if trate > 0.0 else 1.0
@@ -272,6 +275,7 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
                         Yu[k, 0, 0] = g_pm
             if flags & F:
                 scatter(k, rows, NS, NI, Jx, Ju)
+    keep((ev_, rows_))
 
 
 def initialize(p, sig):

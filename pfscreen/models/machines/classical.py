@@ -18,14 +18,14 @@ from numba import njit
 
 from pfscreen.models.base import F, JAC, Y, Family, Param
 from pfscreen.models.machines.two_axis import stator
+from pfscreen.models.scratch import keep, noref
 
 H, D, RA, XD1, OMEGA_B, EQ1 = range(6)
 
 
 @njit(cache=True)
-def _stator(p, k, delta, vr, vi, g):
-    # two_axis.stator reads ra, x'd, x'q from its own rows: pass a small view
-    q = np.empty((9, 1))
+def _stator(p, k, delta, vr, vi, g, q):
+    # two_axis.stator reads ra, x'd, x'q from its own rows: pass them in a small array q (9, 1)
     q[2, 0], q[4, 0], q[6, 0] = p[RA, k], p[XD1, k], p[XD1, k]
     return stator(q, 0, delta, p[EQ1, k], 0.0, vr, vi, g)
 
@@ -33,11 +33,12 @@ def _stator(p, k, delta, vr, vi, g):
 @njit(cache=True)
 def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     jac = (flags & JAC) != 0
-    g = np.zeros((5, 5)) if jac else np.zeros((0, 0))
+    g_, q_ = (np.zeros((5, 5)) if jac else np.zeros((0, 0))), np.zeros((9, 1))
+    g, q = noref(g_), noref(q_)          # models/scratch.py
     for k in range(x.shape[1]):
         delta, omega = x[0, k], x[1, k]
         vr, vi, pm = u[0, k], u[1, k], u[2, k]
-        id_, iq, Ir, Ii, pe = _stator(p, k, delta, vr, vi, g)
+        id_, iq, Ir, Ii, pe = _stator(p, k, delta, vr, vi, g, q)
         if flags & Y:
             y[0, k], y[1, k], y[2, k], y[3, k] = Ir, Ii, omega, p[EQ1, k]
             if jac:
@@ -56,6 +57,7 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
                 Jx[k, 1, 0] = -g[4, 0] * inv2h
                 Ju[k, 1, 0], Ju[k, 1, 1] = -g[4, 3] * inv2h, -g[4, 4] * inv2h
                 Ju[k, 1, 2] = inv2h
+    keep((g_, q_))
 
 
 def initialize(p, sig):

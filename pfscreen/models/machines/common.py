@@ -54,6 +54,7 @@ from numba import njit
 
 from pfscreen.models.base import F, JAC, Y
 from pfscreen.models.blocks import quadratic_saturation, quadratic_saturation_coefficients, quadratic_saturation_valid
+from pfscreen.models.scratch import keep, noref
 
 QUADRATIC, EXPONENTIAL = 0, 1
 # what the saturation function is evaluated on (and what its d-axis term multiplies)
@@ -168,7 +169,7 @@ def add(Ax, Au, k, row, col, v):
         Au[k, row, -1 - col] += v
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def subtransient(flags, k, C, x, u, f, y, Jx, Ju, Yx, Yu, salient, sat_kind, sat_arg, W, cols, per_speed):
     """One device of GENROU/GENROE (salient = False; states δ, ω, E'q, E'd, ψkd, ψkq) or
     GENSAL/GENSAE (salient = True; states δ, ω, E'q, ψkd, ψ''q); inputs VTR, VTI, EFD, PM;
@@ -419,8 +420,8 @@ SALIENT_ROWS = _rows(SALIENT_PARAMS)
 def subtransient_kernel(flags, p, x, u, f, y, Jx, Ju, Yx, Yu, rows, salient, sat_kind, sat_arg, per_speed=True):
     """The kernel of GENROU/GENROE (salient False) or GENSAL/GENSAE (True): a loop over
     devices around ``subtransient``."""
-    C = np.zeros(NC)
-    W = np.zeros((12, NP))
+    C_, W_ = np.zeros(NC), np.zeros((12, NP))
+    C, W = noref(C_), noref(W_)          # models/scratch.py
     cols = COLS_SALIENT if salient else COLS_ROUND
     # the switches as typed values, not literals: literal arguments would make numba
     # compile subtransient (1.5 s) once per family; typed, the four families share one
@@ -429,6 +430,7 @@ def subtransient_kernel(flags, p, x, u, f, y, Jx, Ju, Yx, Yu, rows, salient, sat
         for j in range(NC):
             C[j] = p[rows[j], k] if rows[j] >= 0 else 1.0
         subtransient(flags, k, C, x, u, f, y, Jx, Ju, Yx, Yu, sal, kind, arg, W, cols, ps)
+    keep((C_, W_))
 
 
 def constants(p, rows, fam_params):

@@ -33,6 +33,7 @@ from numba import njit
 
 from pfscreen.models.base import F, JAC, Y, Family, InitError, Param
 from pfscreen.models.machines.common import stator, swing
+from pfscreen.models.scratch import keep, noref
 
 H, D, OMEGA_B, RS, XS, EP = range(6)
 COLS = np.array([0, -1, -2], dtype=np.int64)      # Te primitives: δ, VTR, VTI
@@ -41,8 +42,8 @@ COLS = np.array([0, -1, -2], dtype=np.int64)      # Te primitives: δ, VTR, VTI
 @njit(cache=True)
 def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     jac = (flags & JAC) != 0
-    g = np.zeros((4, 5)) if jac else np.zeros((0, 0))
-    dte = np.zeros(3)
+    g_, dte_ = (np.zeros((4, 5)) if jac else np.zeros((0, 0))), np.zeros(3)
+    g, dte = noref(g_), noref(dte_)      # models/scratch.py
     for k in range(x.shape[1]):
         delta, omega = x[0, k], x[1, k]
         vr, vi, pm = u[0, k], u[1, k], u[2, k]
@@ -60,6 +61,7 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
             if jac:
                 dte[0], dte[1], dte[2] = e * g[1, 0], e * g[1, 3], e * g[1, 4]
             swing(flags, k, omega, pm, e * iq, dte, p[H, k], p[D, k], p[OMEGA_B, k], f, Jx, Ju, COLS, 2, False)
+    keep((g_, dte_))
 
 
 def initialize(p, sig):

@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit
 
 from pfscreen.models.base import F, JAC, Y, Family, Param
+from pfscreen.models.scratch import keep, noref
 
 H, D, RA, XD, XD1, XQ, XQ1, TD01, TQ01, OMEGA_B = range(10)
 
@@ -64,7 +65,8 @@ def stator(p, k, delta, eq1, ed1, vr, vi, g):
 @njit(cache=True)
 def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     jac = (flags & JAC) != 0
-    g = np.zeros((5, 5)) if jac else np.zeros((0, 0))
+    g_ = np.zeros((5, 5)) if jac else np.zeros((0, 0))
+    g = noref(g_)                        # models/scratch.py
     for k in range(x.shape[1]):
         delta, omega, eq1, ed1 = x[0, k], x[1, k], x[2, k], x[3, k]
         vr, vi, efd, pm = u[0, k], u[1, k], u[2, k], u[3, k]
@@ -103,6 +105,7 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
                     Ju[k, 1, col] += -g[4, j] * inv2h
                     Ju[k, 2, col] += -kd * g[0, j] / p[TD01, k]
                     Ju[k, 3, col] += kq * g[1, j] / p[TQ01, k]
+    keep(g_)
 
 
 def initialize(p, sig):

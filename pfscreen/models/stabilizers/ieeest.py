@@ -37,6 +37,7 @@ from pfscreen.models.blocks import vcopy, vdiv, vneg, vscale
 from pfscreen.models.governors.common import improper_leadlag, negative, ordered, positive
 from pfscreen.models.stabilizers.common import (INPUTS, I_VT, code_problems, emit, leadlag_g, measure, measure0,
                                                 remote_bus_problems, washout_g)
+from pfscreen.models.scratch import keep, noref
 
 ICS, IB, A1, A2, A3, A4, A5, A6, T1, T2, T3, T4, T5, T6, KS, LSMAX, LSMIN, VCU, VCL, OMEGA_B = range(20)
 NS, NI = 8, 6
@@ -59,12 +60,10 @@ def filter_coefficients(a1, a2, a3, a4, a5, a6, d, c):
 @njit(cache=True)
 def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     jac = (flags & JAC) != 0
-    ev = np.eye(NV)
-    g_s, g_fz, g_o, g_f = np.zeros(NV), np.zeros(NV), np.zeros(NV), np.zeros(NV)
-    g_y, g_acc, g1, g2 = np.zeros(NV), np.zeros(NV), np.zeros(NV), np.zeros(NV)
-    G = np.zeros((NS, NV))
-    fl = np.zeros(NS)
-    d, c = np.zeros(5), np.zeros(5)
+    ev_, G_, V_, fl_ = np.eye(NV), np.zeros((NS, NV)), np.zeros((8, NV)), np.zeros(NS)
+    d_, c_ = np.zeros(5), np.zeros(5)
+    ev, G, V, fl, d, c = noref(ev_), noref(G_), noref(V_), noref(fl_), noref(d_), noref(c_)   # models/scratch.py
+    g_s, g_fz, g_o, g_f, g_y, g_acc, g1, g2 = V[0], V[1], V[2], V[3], V[4], V[5], V[6], V[7]
     for k in range(x.shape[1]):
         s, fl[7] = measure(p[ICS, k], u, k, x[7, k], 7, NS, p[OMEGA_B, k], g_s, g_fz, jac)
         if jac:
@@ -113,6 +112,7 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
             vcopy(G[6], g_f)
         emit(flags, k, vraw, g_o, p[LSMIN, k], p[LSMAX, k], p[VCU, k], p[VCL, k], u[I_VT, k], fl, G, NS, NI,
              f, y, zc, Jx, Ju, Yx, Yu)
+    keep((ev_, G_, V_, fl_, d_, c_))
 
 
 def initialize(p, sig):

@@ -31,6 +31,7 @@ from pfscreen.models.blocks import vadd, vcopy
 from pfscreen.models.governors.common import improper_leadlag, negative, ordered, positive
 from pfscreen.models.stabilizers.common import (INPUTS, I_VT, code_problems, emit, lag_g, leadlag_g, measure,
                                                 measure0, remote_bus_problems, washout_g)
+from pfscreen.models.scratch import keep, noref
 
 (ICS1, IB1, ICS2, IB2, K1, K2, T1, T2, T3, T4, T5, T6, T7, T8, T9, T10, LSMAX, LSMIN, VCU, VCL,
  OMEGA_B) = range(21)
@@ -41,11 +42,9 @@ NV = NS + NI
 @njit(cache=True)
 def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
     jac = (flags & JAC) != 0
-    ev = np.eye(NV)
-    g_s, g_fz, g_o, g_f = np.zeros(NV), np.zeros(NV), np.zeros(NV), np.zeros(NV)
-    gsum, gv = np.zeros(NV), np.zeros(NV)
-    G = np.zeros((NS, NV))
-    fl = np.zeros(NS)
+    ev_, V_, G_, fl_ = np.eye(NV), np.zeros((6, NV)), np.zeros((NS, NV)), np.zeros(NS)
+    ev, V, G, fl = noref(ev_), noref(V_), noref(G_), noref(fl_)     # models/scratch.py
+    g_s, g_fz, g_o, g_f, gsum, gv = V[0], V[1], V[2], V[3], V[4], V[5]
     for k in range(x.shape[1]):
         s1, fl[6] = measure(p[ICS1, k], u, k, x[6, k], 6, NS, p[OMEGA_B, k], g_s, g_fz, jac)
         if jac:
@@ -74,6 +73,7 @@ def kernel(flags, p, x, u, f, y, zc, mode, Jx, Ju, Yx, Yu):
                 vcopy(gv, g_o)
         emit(flags, k, v, gv, p[LSMIN, k], p[LSMAX, k], p[VCU, k], p[VCL, k], u[I_VT, k], fl, G, NS, NI,
              f, y, zc, Jx, Ju, Yx, Yu)
+    keep((ev_, V_, G_, fl_))
 
 
 def initialize(p, sig):
