@@ -61,6 +61,7 @@ from pfscreen.engine import unitlu
 from pfscreen.engine.integrator import GROWTH, _copy
 from pfscreen.engine.kernels import DPCOL, _load_block, build_and_factor, evaluate, jacobian_masks
 from pfscreen.models.base import JAC, SIG, UPDATE
+from pfscreen.models.scratch import noref
 from pfscreen.network.sparse import solve_transposed
 
 S_OMEGA, S_ITR, S_ITI = SIG["OMEGA"], SIG["ITR"], SIG["ITI"]
@@ -73,6 +74,9 @@ def newton_solve_t(R, UN, LU, EL, nx):
     (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg, _gm, _jm) = UN
     (lu, dinv, order, diag, nb_ptr, nb_bus, nb_low, nb_up, tr_ptr, tr, y_slot, u_slot) = LU
     (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw) = EL
+    # reference-free views for the calls made per unit (models/scratch.py)
+    Fu, Lc, Uc, Dg, vw, Wk = noref(Fu), noref(Lc), noref(Uc), noref(Dg), noref(vw), noref(Wk)
+    perm, nbr, cnt, umode = noref(perm), noref(nbr), noref(cnt), noref(umode)
     ng = u_bus.shape[0]
     nb = order.shape[0]
     ry = R[nx:].reshape(nb, 2)

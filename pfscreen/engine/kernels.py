@@ -31,7 +31,7 @@ from numba.typed import List
 
 from pfscreen.engine import unitlu
 from pfscreen.models.base import F, JAC, KERNEL_SIG, SIG, UPDATE, Y
-from pfscreen.models.scratch import f8ptr as _f8ptr, i8ptr as _i8ptr
+from pfscreen.models.scratch import f8ptr as _f8ptr, i8ptr as _i8ptr, keep, noref
 from pfscreen.network.sparse import factor, solve
 
 S_VTR, S_VTI, S_VT, S_ITR, S_ITI = SIG["VTR"], SIG["VTI"], SIG["VT"], SIG["ITR"], SIG["ITI"]
@@ -422,9 +422,16 @@ def build_and_factor(cc, z, UN, NET, LU, EL):
     (y_ptr, y_idx, y_val, dead, ld_ip, ld_iq, ld_sp, ld_sq, vlow, zc_pbus, zc_ibus) = NET
     (lu, dinv, order, diag, nb_ptr, nb_bus, nb_low, nb_up, tr_ptr, tr, y_slot, u_slot) = LU
     (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw) = EL
+    # reference-free views for the calls made per unit (models/scratch.py)
+    Awork, Fw, Fu, Lc, Uc, Dg, vw, Wk = noref(Awork), noref(Fw), noref(Fu), noref(Lc), noref(Uc), noref(Dg), \
+        noref(vw), noref(Wk)
+    perm, ipos, pat, opat, nbr, cnt, usym, umode, piv = noref(perm), noref(ipos), noref(pat), noref(opat), \
+        noref(nbr), noref(cnt), noref(usym), noref(umode), noref(piv)
     nb = dead.shape[0]
     nx = z.shape[0] - 2 * nb
     lu[:, :, :] = 0.0
+    blk_ = np.zeros((2, 2))
+    blk = noref(blk_)
     for b in range(nb):
         if dead[b] != 0.0:
             lu[diag[b], 0, 0] = 1.0
@@ -437,12 +444,13 @@ def build_and_factor(cc, z, UN, NET, LU, EL):
             lu[s, 0, 1] += yv.imag
             lu[s, 1, 0] -= yv.imag
             lu[s, 1, 1] -= yv.real
-        blk = np.zeros((2, 2))
+        blk[:, :] = 0.0
         _load_block(z[nx + 2 * b], z[nx + 2 * b + 1], ld_sp[b], ld_sq[b], ld_ip[b], ld_iq[b], vlow, blk)
         s = diag[b]
         for i in range(2):
             for j in range(2):
                 lu[s, i, j] -= blk[i, j]
+    keep(blk_)
     ng = u_bus.shape[0]
     for u in range(ng):
         ns = u_ns[u]
@@ -474,9 +482,8 @@ def build_and_factor(cc, z, UN, NET, LU, EL):
                 Bm[u, r, k] = col[r]
         kb = u_kb[u] if alive else 0.0
         for i in range(2):
-            g = gsig[S_ITR + i, u]
             for c in range(ns):
-                Cm[u, i, c] = kb * g[c]
+                Cm[u, i, c] = kb * gsig[S_ITR + i, u, c]
         if not alive:
             continue
         if dead[u_bus[u]] != 0.0:
@@ -484,10 +491,9 @@ def build_and_factor(cc, z, UN, NET, LU, EL):
         for q in range(u_nbl[u]):
             s = u_slot[u, q]
             for i in range(2):
-                g = gsig[S_ITR + i, u]
                 for j in range(2):
                     k = 2 * q + j
-                    acc = kb * g[ns + k]
+                    acc = kb * gsig[S_ITR + i, u, ns + k]
                     for c in range(ns):
                         acc -= Cm[u, i, c] * Bm[u, c, k]
                     lu[s, i, j] += acc
@@ -500,6 +506,8 @@ def newton_solve(R, UN, LU, EL, nx):
     (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg, _gm, _jm) = UN
     (lu, dinv, order, diag, nb_ptr, nb_bus, nb_low, nb_up, tr_ptr, tr, y_slot, u_slot) = LU
     (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw) = EL
+    Fu, Lc, Uc, Dg, vw, Wk = noref(Fu), noref(Lc), noref(Uc), noref(Dg), noref(vw), noref(Wk)   # (see above)
+    perm, nbr, cnt, umode = noref(perm), noref(nbr), noref(cnt), noref(umode)
     ng = u_bus.shape[0]
     nb = order.shape[0]
     w = Wk[0]

@@ -577,9 +577,9 @@ class System:
         self.EL = (np.zeros((ng, m, m)), np.zeros((ng, m, 2 * int(self.u_nbl.max()))), np.zeros((ng, 2, m)),
                    np.zeros((m, m)), np.zeros(m), np.zeros((m, m)), np.zeros(m, np.int64),
                    np.zeros((ng, m), np.int64), np.zeros((ng, m), np.int64), np.zeros((ng, m, m), np.uint8),
-                   np.zeros((ng, m, m), np.uint8), np.zeros((ng, m, m), np.int64), np.zeros((ng, m), np.int64),
+                   np.zeros((ng, m, m), np.uint8), np.zeros((ng, m * m), np.int64), np.zeros((ng, m), np.int64),
                    np.zeros(ng, np.int64), np.zeros(ng, np.int64),
-                   np.zeros((ng, m, m)), np.zeros((ng, m, m)), np.zeros((ng, m)), np.zeros((m, m)))
+                   np.zeros((ng, m * m)), np.zeros((ng, m * m)), np.zeros((ng, m)), np.zeros((m, m)))
 
     def mode_index(self) -> np.ndarray:
         """Positions of every family's discrete modes in the flat family buffer FAM[2]."""

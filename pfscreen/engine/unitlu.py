@@ -22,11 +22,13 @@ works on the unit's pattern only:
   for that factorization (``umode[u] = 1``), so a badly ordered or nearly singular block
   is still solved exactly.
 
-Storage: for pivot position k, ``Lc[u, k, a]`` and ``Uc[u, k, a]`` are L's column and U's
-row at the positions ``nbr[u, k, a]``, ``Dg[u, k]`` the inverse pivot (compact, so a
-solve reads them in order); ``Fu[u]`` the explicit inverse in state order when
-``umode[u] = 1``; ``perm[u, k]`` is the state at pivot position k and ``ipos`` its
-inverse.
+Storage: pivot by pivot, one run per unit: pivot position k's ``cnt[u, k]`` entries of
+L's column and U's row are ``Lc[u, o + a]``, ``Uc[u, o + a]`` at the positions
+``nbr[u, o + a]`` (o = Σ_{j<k} cnt[u, j]), ``Dg[u, k]`` the inverse pivot; a unit's
+factors are contiguous (~70 entries on ACTIVSg2000, a few cache lines: stored a row of
+the m×m slab per pivot they took one line each, and a solve waited on memory).
+``Fu[u]`` is the explicit inverse in state order when ``umode[u] = 1``;
+``perm[u, k]`` is the state at pivot position k and ``ipos`` its inverse.
 """
 
 from __future__ import annotations
@@ -70,17 +72,19 @@ def symbolic(u, n, opat, perm, ipos, pat, nbr, cnt, usym):
     for i in range(n):
         for j in range(n):
             pat[u, i, j] = 0
+    off = 0
     for k in range(n):
         v = perm[u, k]
         pat[u, k, k] = 1
         c = 0
         for j in range(k + 1, n):
             if adj[v, perm[u, j]]:
-                nbr[u, k, c] = j
+                nbr[u, off + c] = j
                 c += 1
                 pat[u, k, j] = 1
                 pat[u, j, k] = 1
         cnt[u, k] = c
+        off += c
     usym[u] += 1
 
 
@@ -151,7 +155,7 @@ def factor(u, n, A, Fw, Fu, Lc, Uc, Dg, perm, ipos, pat, opat, nbr, cnt, usym, u
             Fw[pr, ipos[u, c]] = A[r, c]
     tiny = PIVOT_TOL * amax
     ok = amax > 0.0 and np.isfinite(amax)
-    k = 0
+    k, off = 0, 0
     while ok and k < n:
         d = Fw[k, k]
         if not abs(d) > tiny or not np.isfinite(d):
@@ -161,15 +165,16 @@ def factor(u, n, A, Fw, Fu, Lc, Uc, Dg, perm, ipos, pat, opat, nbr, cnt, usym, u
         Dg[u, k] = inv
         m = cnt[u, k]
         for b in range(m):
-            Uc[u, k, b] = Fw[k, nbr[u, k, b]]
+            Uc[u, off + b] = Fw[k, nbr[u, off + b]]
         for a in range(m):
-            i = nbr[u, k, a]
+            i = nbr[u, off + a]
             li = Fw[i, k] * inv
-            Lc[u, k, a] = li
+            Lc[u, off + a] = li
             if li != 0.0:
                 for b in range(m):
-                    Fw[i, nbr[u, k, b]] -= li * Uc[u, k, b]
+                    Fw[i, nbr[u, off + b]] -= li * Uc[u, off + b]
         k += 1
+        off += m
     if ok:
         umode[u] = 0
         return True
@@ -189,7 +194,7 @@ def _dense_apply(Fb, n, v, w, transposed):
         v[r] = w[r]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def solve(u, n, v, Fu, Lc, Uc, Dg, perm, nbr, cnt, umode, w):
     """v[:n] = A_u⁻¹ v[:n] (state order), with the factors of ``factor``; w scratch (≥ n).
     The factors are stored pivot by pivot in the order of ``nbr`` (L's column, U's row):
@@ -199,15 +204,19 @@ def solve(u, n, v, Fu, Lc, Uc, Dg, perm, nbr, cnt, umode, w):
         return
     for k in range(n):
         w[k] = v[perm[u, k]]
+    off = 0
     for k in range(n):
         wk = w[k]
+        m = cnt[u, k]
         if wk != 0.0:
-            for a in range(cnt[u, k]):
-                w[nbr[u, k, a]] -= Lc[u, k, a] * wk
+            for a in range(off, off + m):
+                w[nbr[u, a]] -= Lc[u, a] * wk
+        off += m
     for k in range(n - 1, -1, -1):
+        off -= cnt[u, k]
         s = w[k]
-        for a in range(cnt[u, k]):
-            s -= Uc[u, k, a] * w[nbr[u, k, a]]
+        for a in range(off, off + cnt[u, k]):
+            s -= Uc[u, a] * w[nbr[u, a]]
         w[k] = s * Dg[u, k]
     for k in range(n):
         v[perm[u, k]] = w[k]
@@ -222,16 +231,20 @@ def solve_t(u, n, v, Fu, Lc, Uc, Dg, perm, nbr, cnt, umode, w):
     # (P A Pᵀ)ᵀ = Uᵀ Lᵀ: forward with Uᵀ, then backward with Lᵀ
     for k in range(n):
         w[k] = v[perm[u, k]]
+    off = 0
     for k in range(n):
         wk = w[k] * Dg[u, k]
         w[k] = wk
+        m = cnt[u, k]
         if wk != 0.0:
-            for a in range(cnt[u, k]):
-                w[nbr[u, k, a]] -= Uc[u, k, a] * wk
+            for a in range(off, off + m):
+                w[nbr[u, a]] -= Uc[u, a] * wk
+        off += m
     for k in range(n - 1, -1, -1):
+        off -= cnt[u, k]
         s = w[k]
-        for a in range(cnt[u, k]):
-            s -= Lc[u, k, a] * w[nbr[u, k, a]]
+        for a in range(off, off + cnt[u, k]):
+            s -= Lc[u, a] * w[nbr[u, a]]
         w[k] = s
     for k in range(n):
         v[perm[u, k]] = w[k]

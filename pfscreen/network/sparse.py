@@ -24,6 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from pfscreen.models.scratch import noref
+
 
 @dataclass
 class Symbolic:
@@ -131,6 +133,7 @@ def factor(lu, dinv, order, diag, nb_ptr, nb_low, tr_ptr, tr):
     """In-place block LU of ``lu`` (nslot, 2, 2) in the symbolic pattern: afterwards the
     lower slots hold L (unit block diagonal implied), the upper slots U, and ``dinv`` the
     inverses of U's diagonal blocks. False if a pivot block is singular."""
+    lu, dinv = noref(lu), noref(dinv)       # row views below without reference counts (models/scratch.py)
     t00 = t01 = t10 = t11 = 0.0
     for p in range(order.shape[0]):
         k = order[p]
@@ -160,6 +163,7 @@ def factor(lu, dinv, order, diag, nb_ptr, nb_low, tr_ptr, tr):
 @njit(cache=True, error_model="numpy")
 def solve(lu, dinv, order, nb_ptr, nb_bus, nb_low, nb_up, b):
     """Solve in place for b (n, 2) with the factors from ``factor``."""
+    lu, dinv = noref(lu), noref(dinv)       # row views below without reference counts (models/scratch.py)
     n = order.shape[0]
     for p in range(n):
         k = order[p]
@@ -184,6 +188,7 @@ def solve(lu, dinv, order, nb_ptr, nb_bus, nb_low, nb_up, b):
 def solve_transposed(lu, dinv, order, nb_ptr, nb_bus, nb_low, nb_up, b):
     """Solve Sᵀ x = b in place for b (n, 2) with the factors S = L U from ``factor``
     (Uᵀ w = b forward in pivot order, then Lᵀ x = w backward): the adjoint's solve."""
+    lu, dinv = noref(lu), noref(dinv)       # row views below without reference counts (models/scratch.py)
     n = order.shape[0]
     for p in range(n):
         k = order[p]

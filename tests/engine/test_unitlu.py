@@ -19,10 +19,10 @@ SPARSE = unitlu.DENSE_MAX + 1     # the smallest block the sparse LU takes
 
 def _arrays(ng=1, m=M):
     """The unit-pattern arrays of one EL tuple (kernels.build_and_factor's layout)."""
-    return dict(Fu=np.zeros((ng, m, m)), Lc=np.zeros((ng, m, m)), Uc=np.zeros((ng, m, m)), Dg=np.zeros((ng, m)),
+    return dict(Fu=np.zeros((ng, m, m)), Lc=np.zeros((ng, m * m)), Uc=np.zeros((ng, m * m)), Dg=np.zeros((ng, m)),
                 Fw=np.zeros((m, m)), perm=np.zeros((ng, m), np.int64), ipos=np.zeros((ng, m), np.int64),
                 pat=np.zeros((ng, m, m), np.uint8), opat=np.zeros((ng, m, m), np.uint8),
-                nbr=np.zeros((ng, m, m), np.int64), cnt=np.zeros((ng, m), np.int64),
+                nbr=np.zeros((ng, m * m), np.int64), cnt=np.zeros((ng, m), np.int64),
                 usym=np.zeros(ng, np.int64), umode=np.zeros(ng, np.int64), piv=np.zeros(m, np.int64))
 
 
