@@ -59,9 +59,10 @@ from numba import njit
 
 from pfscreen.engine import unitlu
 from pfscreen.engine.integrator import GROWTH, _copy
-from pfscreen.engine.kernels import DPCOL, _load_block, build_and_factor, evaluate, jacobian_masks
+from pfscreen.engine.kernels import (DPCOL, MASK_BITS, _ctz, _load_block, build_and_factor, evaluate,
+                                     jacobian_masks)
 from pfscreen.models.base import JAC, SIG, UPDATE
-from pfscreen.models.scratch import noref
+from pfscreen.models.scratch import keep, noref
 from pfscreen.network.sparse import solve_transposed
 
 S_OMEGA, S_ITR, S_ITI = SIG["OMEGA"], SIG["ITR"], SIG["ITI"]
@@ -253,15 +254,18 @@ def matvec_t(mu, c, z, UN, NET, y):
     build (the local Jacobians in UN from evaluate(JAC) at z): unit rows (1 - c·∂f/∂x and
     -c·∂f/∂V for differential states, ∂f/∂z for algebraic ones, identity for a tripped
     unit), network rows (-Y, the loads' -∂I/∂V, the units' kb·∂I/∂z; identity at a dead bus)."""
-    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg, _gm, _jm) = UN
+    (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg, gm, jm) = UN
     (y_ptr, y_idx, y_val, dead, ld_ip, ld_iq, ld_sp, ld_sq, vlow, zc_pbus, zc_ibus) = NET
     nb = dead.shape[0]
     nx = z.shape[0] - 2 * nb
     for i in range(y.shape[0]):
         y[i] = 0.0
-    blk = np.zeros((2, 2))
+    blk_ = np.zeros((2, 2))
+    blk = noref(blk_)
+    # reference-free views for the per-row helper (models/scratch.py)
+    yv, jlv, jmv, gsv, gmv, lbv = noref(y), noref(jloc), noref(jm), noref(gsig), noref(gm), noref(u_lb)
     for u in range(u_bus.shape[0]):
-        ns, x0, nbl = u_ns[u], u_xs[u], u_nbl[u]
+        ns, x0 = u_ns[u], u_xs[u]
         alive = u_alive[u] != 0.0
         for r in range(ns):
             i = x0 + r
@@ -275,27 +279,15 @@ def matvec_t(mu, c, z, UN, NET, y):
             w = m if alg else -c * m
             if not alg:
                 y[i] += m
-            for cc in range(ns):
-                y[x0 + cc] += w * jloc[u, r, cc]
-            for q in range(nbl):
-                b = u_lb[u, q]
-                y[nx + 2 * b] += w * jloc[u, r, ns + 2 * q]
-                y[nx + 2 * b + 1] += w * jloc[u, r, ns + 2 * q + 1]
+            _scatter_local(yv, w, jlv, jmv, u, r, -1, ns, u_nbl[u], x0, nx, lbv)
         if not alive or dead[u_bus[u]] != 0.0:
             continue
         b0 = u_bus[u]
         kb = u_kb[u]
         for i in range(2):
             m = mu[nx + 2 * b0 + i] * kb
-            if m == 0.0:
-                continue
-            g = gsig[S_ITR + i, u]
-            for cc in range(ns):
-                y[x0 + cc] += m * g[cc]
-            for q in range(nbl):
-                b = u_lb[u, q]
-                y[nx + 2 * b] += m * g[ns + 2 * q]
-                y[nx + 2 * b + 1] += m * g[ns + 2 * q + 1]
+            if m != 0.0:
+                _scatter_local(yv, m, gsv, gmv, S_ITR + i, u, u, ns, u_nbl[u], x0, nx, lbv)
     for b in range(nb):
         m0, m1 = mu[nx + 2 * b], mu[nx + 2 * b + 1]
         if dead[b] != 0.0:
@@ -313,6 +305,27 @@ def matvec_t(mu, c, z, UN, NET, y):
         _load_block(z[nx + 2 * b], z[nx + 2 * b + 1], ld_sp[b], ld_sq[b], ld_ip[b], ld_iq[b], vlow, blk)
         y[nx + 2 * b] -= m0 * blk[0, 0] + m1 * blk[1, 0]
         y[nx + 2 * b + 1] -= m0 * blk[0, 1] + m1 * blk[1, 1]
+    keep(blk_)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _scatter_local(y, w, A, Am, i, j, u, ns, nbl, x0, nx, u_lb):
+    """y += w · (local row A[i, j]) in z's numbering, over the row's nonzero columns (its
+    mask Am[i, j], ``kernels.evaluate``): the unit's states, then (vr, vi) of its local
+    buses; the adjoint's DPREF column (past them) is not a variable. The unit is
+    u < 0 (a jloc row A[u, r]: i), else u (a gsig row A[signal, u])."""
+    un = i if u < 0 else u
+    nl = ns + 2 * nbl
+    for wd in range(Am.shape[2]):
+        m = Am[i, j, wd]
+        while m != 0:
+            c = wd * MASK_BITS + _ctz(m)
+            m &= m - 1
+            if c < ns:
+                y[x0 + c] += w * A[i, j, c]
+            elif c < nl:
+                q = (c - ns) // 2
+                y[nx + 2 * u_lb[un, q] + (c - ns) % 2] += w * A[i, j, c]
 
 
 REF_TOL = 1e-12     # refinement: stop when the update is below this times |μ| (max norms)
@@ -464,7 +477,9 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
     # the adjoints of the step grid, carried from step k+1: of t_{k+1} and of its candidate size
     t_carry, hc_carry, hdep_carry = 0.0, 0.0, 0
     f_jd = np.int64(JAC | DPCOL)         # typed flags: one evaluate entry
+    lbv = noref(u_lb)
     for k in range(K, k_stop, -1):
+        muv = noref(mu)                # (mu and mu_next swap every step)
         s = seg[k]
         if s != cur_seg:
             _load_topology(s, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, UNa, NET, MON)
@@ -475,7 +490,7 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
         mu[:] = 0.0
         if next_kind != 0:
             alive_n = T_alive[seg[k + 1]]
-            jl = Pn[10]
+            jl, jlm = noref(Pn[10]), noref(Pn[13])
             for u in range(ng):
                 x0, ns = u_xs[u], u_ns[u]
                 dead_u = alive_n[u] == 0.0
@@ -489,14 +504,8 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
                         if x_alg[i]:
                             continue
                         m = muc_next[i]
-                        if m == 0.0:
-                            continue
-                        for j in range(ns):
-                            mu[x0 + j] += m * jl[u, r, j]
-                        for q in range(u_nbl[u]):
-                            b = u_lb[u, q]
-                            mu[nx + 2 * b] += m * jl[u, r, ns + 2 * q]
-                            mu[nx + 2 * b + 1] += m * jl[u, r, ns + 2 * q + 1]
+                        if m != 0.0:
+                            _scatter_local(muv, m, jl, jlm, u, r, -1, ns, u_nbl[u], x0, nx, lbv)
         # ---- the modes of step k (decided at z_{k-1}) and the Jacobian there -----------
         # the step's modes as the forward run had them (decided at z_{k-1}; for a jump in the
         # new topology), then f and the Jacobian at z_{k-1} with them
@@ -523,19 +532,11 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
         for i in range(N):
             mu[i] += inj[i]
             inj[i] = 0.0
-        gs = Cu[9]
+        gs, gsm = noref(Cu[9]), noref(Cu[12])
         for u in range(ng):
             w = dJw[k, u]
-            if w == 0.0:
-                continue
-            x0, ns = u_xs[u], u_ns[u]
-            g = gs[S_OMEGA, u]
-            for j in range(ns):
-                mu[x0 + j] += w * g[j]
-            for q in range(u_nbl[u]):
-                b = u_lb[u, q]
-                mu[nx + 2 * b] += w * g[ns + 2 * q]
-                mu[nx + 2 * b + 1] += w * g[ns + 2 * q + 1]
+            if w != 0.0:
+                _scatter_local(muv, w, gs, gsm, S_OMEGA, u, u, u_ns[u], u_nbl[u], u_xs[u], nx, lbv)
         for b in range(nb):
             w = dJv[k, b]
             if w == 0.0:
