@@ -304,7 +304,6 @@ def _plot_screen(h5, w, bus):
 def _scan(g, name, w, m_bar):
     d = g["durations"][()]
     pen = g["penalty"][()]
-    met = g["metric"][()] if "metric" in g else None
     st = np.array(_strs(g["status"][()])) if "status" in g else np.array(["ok"] * len(d))
     cct = float(g.attrs.get("cct", math.nan))
     thr = float(g.attrs.get("threshold", math.nan))

@@ -442,11 +442,9 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
     nb = NET[3].shape[0]
     nx = N - 2 * nb
     (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, _s, _s0, _g, _j, x_alg, _gm, _jm) = UNa
-    m_unit, m_p0, m_on = MON[0], MON[6], MON[7]
+    m_unit = MON[0]
     ng = u_bus.shape[0]
     nm = m_unit.shape[0]
-    L = UNa[9].shape[2]
-    Le = L - 1
     fb = FAM[2]
     nmode = mode_idx.shape[0]
     mu = np.zeros(N)
@@ -821,7 +819,7 @@ def gains_gradient(system, traj, dJw: np.ndarray, dJv: np.ndarray, k_stop: int =
     if traj.x is None or traj.segment is None:
         raise ValueError("the trajectory must be recorded with states=True")
     opts = opts or Options()
-    nb, nx = system.nb, system.nx
+    nx = system.nx
     n = len(traj.t)
     Z = np.empty((n, system.N))
     Z[:, :nx] = traj.x

@@ -25,8 +25,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from pfscreen.errors import InputError
 
 ACTIONS = ("fault", "clear_fault", "line_fault", "clear_line_fault", "open", "close", "trip", "trip_generator",

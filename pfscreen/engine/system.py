@@ -132,8 +132,8 @@ class System:
 
     def _build(self, case, pf):
         self.pf = pf if pf is not None else _powerflow()(case)
-        self.nb = nb = len(case.buses)
-        self.bidx = bidx = case.bus_index()
+        self.nb = len(case.buses)
+        self.bidx = case.bus_index()
         self.br = branches(case)
         self.omega_b = 2 * math.pi * case.freq_hz
         self._units(case)
@@ -358,7 +358,6 @@ class System:
         self.z0 = np.zeros(self.N)
         self.z0[self.nx::2] = pf.V.real
         self.z0[self.nx + 1::2] = pf.V.imag
-        gens = case.generators
         produced = {"EFD": np.zeros(ng, bool), "PM": np.zeros(ng, bool)}
         self.init_notes: list[dict] = []
         failures: list[tuple[int, str, object]] = []       # (generator, message, family)
@@ -483,7 +482,7 @@ class System:
         from pfscreen.engine.kernels import (M_N, M_NM, M_NP, M_NS, M_NU, M_NY, M_NZ, N_META, O_FO, O_IN, O_JU, O_JX,
                                              O_MODE, O_OUT, O_P, O_U, O_UNIT, O_X, O_XIDX, O_YO, O_YU, O_YX, O_ZC,
                                              PEQE)
-        ng, nx = self.ng, self.nx
+        ng = self.ng
         kernels = []
         # every family's arrays live in three flat buffers (views given to the kernels), so
         # the compiled loop reaches them by offset instead of through typed lists
