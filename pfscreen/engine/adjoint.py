@@ -328,7 +328,7 @@ def _scatter_local(y, w, A, Am, i, j, u, ns, nbl, x0, nx, u_lb):
                 y[nx + 2 * u_lb[un, q] + (c - ns) % 2] += w * A[i, j, c]
 
 
-REF_TOL = 1e-12     # refinement: stop when the update is below this times |μ| (max norms)
+REF_TOL = 1e-12     # refinement: stop when the error left is below this times |μ| (max norms)
 REF_MAX = 8         # refinement iterations before a fresh factorization
 REF_SLOW = 5        # a solve that needed this many: the next one factorizes (a factorization
                     # costs about as much as 8 refinement iterations on wecc240)
@@ -338,8 +338,9 @@ REF_SLOW = 5        # a solve that needed this many: the next one factorizes (a 
 def solve_t(mu, c, z, UN, NET, LU, EL, lu_c, stats, fresh, r, y):
     """Solve A(z, c)ᵀ μ = rhs in place (mu holds rhs). With ``fresh`` False and a
     factorization in LU/EL made for a step size within [0.7, 1.4]·c (lu_c[0]), by
-    iterative refinement on it with the exact Aᵀ (``matvec_t``) until the update is below
-    REF_TOL·|μ| (the adjoint then is that of A itself, to round-off); otherwise, or if that
+    iterative refinement on it with the exact Aᵀ (``matvec_t``) until the error left (the
+    update, or the update times the contraction rate's rho/(1-rho)) is below REF_TOL·|μ|
+    (the adjoint then is that of A itself, to round-off); otherwise, or if that
     does not converge in REF_MAX iterations, or the previous solve converged slowly
     (lu_c[1] set), A is factorized here. stats[2] counts factorizations, stats[3]
     refinement iterations. False if A is singular."""
@@ -349,6 +350,7 @@ def solve_t(mu, c, z, UN, NET, LU, EL, lu_c, stats, fresh, r, y):
         r[i] = mu[i]
     if not fresh and lu_c[1] == 0.0 and c > 0.0 and 0.7 * lu_c[0] < c < 1.4 * lu_c[0]:
         newton_solve_t(mu, UN, LU, EL, nx)
+        prev = np.inf
         for it in range(REF_MAX):
             matvec_t(mu, c, z, UN, NET, y)
             for i in range(N):
@@ -362,7 +364,11 @@ def solve_t(mu, c, z, UN, NET, LU, EL, lu_c, stats, fresh, r, y):
                 mmax = max(mmax, abs(mu[i]))
             if not dmax < np.inf:
                 break
-            if dmax <= REF_TOL * mmax:
+            # converged when the update, or the error left after it as the contraction rate
+            # estimates it (rho/(1-rho)·update, as in the forward's Newton), is below tolerance
+            rho = dmax / prev if prev < np.inf else 1.0
+            prev = dmax
+            if dmax <= REF_TOL * mmax or (rho < 0.5 and rho / (1.0 - rho) * dmax <= REF_TOL * mmax):
                 if it + 1 >= REF_SLOW:
                     lu_c[1] = 1.0
                 return True
