@@ -363,10 +363,12 @@ def bus_frequency(t, V, f_nom: float) -> np.ndarray:
     PSS/E bus-frequency channel measures them: a backward difference between recorded
     points (an event instant, recorded twice, repeats the previous value); NaN where the
     voltage is below 0.1 pu (no angle to measure)."""
-    th = np.unwrap(np.angle(V), axis=0)
+    # the angle advanced between two points, in (-π, π]: np.unwrap's differences, without
+    # unwrapping whole columns (a tenth of an ACTIVSg2000 screening run's time)
+    dth = np.angle(V[1:] * np.conj(V[:-1]))
     dt = np.diff(t)
     with np.errstate(invalid="ignore", divide="ignore"):
-        d = np.diff(th, axis=0) / np.where(dt > 0, dt, np.nan)[:, None]
+        d = dth / np.where(dt > 0, dt, np.nan)[:, None]
     d = np.vstack([np.zeros((1, V.shape[1])), d])
     for k in np.flatnonzero(np.concatenate([[False], dt <= 0])):
         d[k] = d[k - 1]
