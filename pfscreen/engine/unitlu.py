@@ -194,7 +194,7 @@ def _dense_apply(Fb, n, v, w, transposed):
         v[r] = w[r]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def solve(u, n, v, Fu, Lc, Uc, Dg, perm, nbr, cnt, umode, w):
     """v[:n] = A_u⁻¹ v[:n] (state order), with the factors of ``factor``; w scratch (≥ n).
     The factors are stored pivot by pivot in the order of ``nbr`` (L's column, U's row):
