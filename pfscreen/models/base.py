@@ -54,6 +54,11 @@ Kernel. One signature for every family (``KERNEL_SIG``)::
     Yx     (n, n_outputs, n_states)   ∂y/∂x
     Yu     (n, n_outputs, n_inputs)   ∂y/∂u      (only FEEDTHROUGH inputs may appear)
 
+The engine passes these arrays as views without a reference count. Work arrays a kernel
+allocates and hands to helpers once per device should be ``scratch.noref`` views too
+(``models/scratch.py``): a counted array costs two atomic operations per helper call,
+which cost GENROU's residual more than its arithmetic.
+
 Initializer (numpy, once per case): ``initialize(p, sig) -> (x0, extra)`` where ``sig``
 maps signal names to (n,) arrays of the operating point (for a machine: VTR, VTI,
 ITR, ITI; for the others additionally the machine's outputs and the required value of
