@@ -189,3 +189,35 @@ def test_the_local_check_can_fail():
 
     assert local_jacobian_errors(s, z, jl)["jloc"] > 1e-4
     assert local_jacobian_errors(s, z, cur)["current"] > 1e-4
+
+
+@pytest.mark.parametrize("name", ["ieee11", "mixed"])
+def test_masked_composition_leaves_nothing_stale(name):
+    """evaluate(JAC) clears each local row only where its nonzero mask says: after an
+    evaluation at another point, in other modes and with the adjoint's DPREF column, the
+    local Jacobians and signal gradients must equal a fresh system's, bit for bit."""
+    from pfscreen.engine.adjoint import _unit_buffers
+    from pfscreen.engine.kernels import DPCOL
+    case = cases.mixed() if name == "mixed" else load_case(name)
+    used, fresh = System(case), System(case)
+    rng = np.random.default_rng(3)
+    lam = rng.normal(0.0, 0.5, len(used.m_lam))
+    for s in (used, fresh):
+        s.set_gains(lam)
+    za = used.z0 * (1.0 + 0.05 * rng.standard_normal(used.N))
+    zb = used.z0 * (1.0 + 0.01 * rng.standard_normal(used.N))
+    zc = np.empty(max(1, used.zc_n))
+    bufs = {id(used): _unit_buffers(used), id(fresh): _unit_buffers(fresh)}
+
+    def jac(s, z, UN, flags):
+        evaluate(prepare(s, z), np.empty(s.N), flags, s.FAM, UN, s.NET, s.MON, zc)
+
+    for UN_of in (lambda s: s.UN, lambda s: bufs[id(s)]):
+        wide = UN_of(used) is not used.UN
+        jac(used, za, UN_of(used), JAC | (DPCOL if wide else 0))
+        used.reset()
+        jac(used, zb, UN_of(used), JAC)
+        fresh.reset()
+        jac(fresh, zb, UN_of(fresh), JAC)
+        for k in (9, 10):                       # gsig, jloc
+            assert np.array_equal(UN_of(used)[k], UN_of(fresh)[k]), (name, wide, k)
