@@ -48,7 +48,7 @@ Cost per step: one residual-with-Jacobian
 evaluation at z_{k-1} (the history term), one at z_k unless the modes did not change
 (then the previous one is reused),
 and the transposed solve: by iterative refinement on an earlier step's factorization
-with the exact Aᵀ (``solve_t``: a few products and solves, to round-off), a fresh
+with the exact Aᵀ (``solve_t``: a few products and solves, to 1e-12 of |μ|), a fresh
 factorization only where that does not converge (events, large step changes).
 """
 
@@ -214,21 +214,29 @@ def _lambda_term(mu, c, jump, zk, zp, jc, jp, gc, UN, MON, nx, dp_k, dp_p, grad)
         dp_k[mm] = -(m_on[mm] * _branch_p(zk, nx, mm, MON) - m_p0[mm]) / kb
         if not jump:
             dp_p[mm] = -(m_on[mm] * _branch_p(zp, nx, mm, MON) - m_p0[mm]) / kb
-    for mm in range(nm):
-        u = m_unit[mm]
+    # μᵀ ∂R/∂DPREF_u, once per unit (a unit has several monitors): the part with f(z_k) (a)
+    # and the part with f(z_{k-1}) (b); each monitor then weighs them by its ∂DPREF/∂λ
+    ng = u_bus.shape[0]
+    a_u, b_u = np.zeros(ng), np.zeros(ng)
+    for u in range(ng):
         if u_alive[u] == 0.0:
             continue
         x0, ns = u_xs[u], u_ns[u]
-        acc = 0.0
+        a, b = 0.0, 0.0
         for r in range(ns):
             i = x0 + r
             if x_alg[i]:
-                acc += mu[i] * jc[u, r, Le] * dp_k[mm]
+                a += mu[i] * jc[u, r, Le]
             elif not jump:
-                acc -= c * mu[i] * (jc[u, r, Le] * dp_k[mm] + jp[u, r, Le] * dp_p[mm])
-        b = u_bus[u]
-        acc += (mu[nx + 2 * b] * gc[S_ITR, u, Le] + mu[nx + 2 * b + 1] * gc[S_ITI, u, Le]) * u_kb[u] * dp_k[mm]
-        grad[mm] -= acc
+                a -= c * mu[i] * jc[u, r, Le]
+                b -= c * mu[i] * jp[u, r, Le]
+        bb = u_bus[u]
+        a += (mu[nx + 2 * bb] * gc[S_ITR, u, Le] + mu[nx + 2 * bb + 1] * gc[S_ITI, u, Le]) * u_kb[u]
+        a_u[u], b_u[u] = a, b
+    for mm in range(nm):
+        u = m_unit[mm]
+        if u_alive[u] != 0.0:
+            grad[mm] -= a_u[u] * dp_k[mm] + b_u[u] * dp_p[mm]
 
 
 @njit(cache=True, error_model="numpy")
@@ -328,7 +336,8 @@ def _scatter_local(y, w, A, Am, i, j, u, ns, nbl, x0, nx, u_lb):
                 y[nx + 2 * u_lb[un, q] + (c - ns) % 2] += w * A[i, j, c]
 
 
-REF_TOL = 1e-12     # refinement: stop when the error left is below this times |μ| (max norms)
+REF_TOL = 1e-12     # refinement: stop when the error left is below this times |μ| (max norms);
+                    # wecc240's gradient then agrees with a 1e-14 refinement to 6e-8 relative
 REF_MAX = 8         # refinement iterations before a fresh factorization
 REF_SLOW = 5        # a solve that needed this many: the next one factorizes (a factorization
                     # costs about as much as 8 refinement iterations on wecc240)
@@ -340,7 +349,7 @@ def solve_t(mu, c, z, UN, NET, LU, EL, lu_c, stats, fresh, r, y):
     factorization in LU/EL made for a step size within [0.7, 1.4]·c (lu_c[0]), by
     iterative refinement on it with the exact Aᵀ (``matvec_t``) until the error left (the
     update, or the update times the contraction rate's rho/(1-rho)) is below REF_TOL·|μ|
-    (the adjoint then is that of A itself, to round-off); otherwise, or if that
+    (the adjoint then is that of A itself, to that tolerance); otherwise, or if that
     does not converge in REF_MAX iterations, or the previous solve converged slowly
     (lu_c[1] set), A is factorized here. stats[2] counts factorizations, stats[3]
     refinement iterations. False if A is singular."""
