@@ -74,10 +74,7 @@ def newton_solve_t(R, UN, LU, EL, nx):
     """Solve (Newton matrix)ᵀ μ = R in place, with the factors of build_and_factor."""
     (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg, _gm, _jm) = UN
     (lu, dinv, order, diag, nb_ptr, nb_bus, nb_low, nb_up, tr_ptr, tr, y_slot, u_slot) = LU
-    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw) = EL
-    # reference-free views for the calls made per unit (models/scratch.py)
-    Fu, Lc, Uc, Dg, vw, Wk = noref(Fu), noref(Lc), noref(Uc), noref(Dg), noref(vw), noref(Wk)
-    perm, nbr, cnt, umode = noref(perm), noref(nbr), noref(cnt), noref(umode)
+    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw) = unitlu.views(EL)
     ng = u_bus.shape[0]
     nb = order.shape[0]
     ry = R[nx:].reshape(nb, 2)
@@ -340,7 +337,8 @@ REF_TOL = 1e-12     # refinement: stop when the error left is below this times |
                     # wecc240's gradient then agrees with a 1e-14 refinement to 6e-8 relative
 REF_MAX = 8         # refinement iterations before a fresh factorization
 REF_SLOW = 5        # a solve that needed this many: the next one factorizes (a factorization
-                    # costs about as much as 8 refinement iterations on wecc240)
+                    # costs about as much as 3 refinement iterations on wecc240; 3 and 4 here
+                    # were slower: fresher matrices did not save enough iterations)
 
 
 @njit(cache=True, error_model="numpy")

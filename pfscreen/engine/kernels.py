@@ -421,12 +421,7 @@ def build_and_factor(cc, z, UN, NET, LU, EL):
     (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg, _gm, _jm) = UN
     (y_ptr, y_idx, y_val, dead, ld_ip, ld_iq, ld_sp, ld_sq, vlow, zc_pbus, zc_ibus) = NET
     (lu, dinv, order, diag, nb_ptr, nb_bus, nb_low, nb_up, tr_ptr, tr, y_slot, u_slot) = LU
-    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw) = EL
-    # reference-free views for the calls made per unit (models/scratch.py)
-    Awork, Fw, Fu, Lc, Uc, Dg, vw, Wk = noref(Awork), noref(Fw), noref(Fu), noref(Lc), noref(Uc), noref(Dg), \
-        noref(vw), noref(Wk)
-    perm, ipos, pat, opat, nbr, cnt, usym, umode, piv = noref(perm), noref(ipos), noref(pat), noref(opat), \
-        noref(nbr), noref(cnt), noref(usym), noref(umode), noref(piv)
+    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw) = unitlu.views(EL)
     nb = dead.shape[0]
     nx = z.shape[0] - 2 * nb
     lu[:, :, :] = 0.0
@@ -505,9 +500,7 @@ def newton_solve(R, UN, LU, EL, nx):
     """Solve (Newton matrix) Δ = R in place for R = [R_x; R_y]."""
     (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg, _gm, _jm) = UN
     (lu, dinv, order, diag, nb_ptr, nb_bus, nb_low, nb_up, tr_ptr, tr, y_slot, u_slot) = LU
-    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw) = EL
-    Fu, Lc, Uc, Dg, vw, Wk = noref(Fu), noref(Lc), noref(Uc), noref(Dg), noref(vw), noref(Wk)   # (see above)
-    perm, nbr, cnt, umode = noref(perm), noref(nbr), noref(cnt), noref(umode)
+    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw) = unitlu.views(EL)
     ng = u_bus.shape[0]
     nb = order.shape[0]
     w = Wk[0]

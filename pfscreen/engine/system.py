@@ -49,11 +49,6 @@ def _kernel_list(kernels):
     return L
 
 
-def _jacobian_masks(gsig, jloc):
-    from pfscreen.engine.kernels import jacobian_masks
-    return jacobian_masks(gsig, jloc)
-
-
 def _kernel(fam):
     """The family's kernel compiled for the common signature (cached on disk by numba)."""
     from numba.core.errors import NumbaExperimentalFeatureWarning
@@ -481,7 +476,7 @@ class System:
     def _pack(self):
         from pfscreen.engine.kernels import (M_N, M_NM, M_NP, M_NS, M_NU, M_NY, M_NZ, N_META, O_FO, O_IN, O_JU, O_JX,
                                              O_MODE, O_OUT, O_P, O_U, O_UNIT, O_X, O_XIDX, O_YO, O_YU, O_YX, O_ZC,
-                                             PEQE)
+                                             PEQE, jacobian_masks)
         ng = self.ng
         kernels = []
         # every family's arrays live in three flat buffers (views given to the kernels), so
@@ -554,7 +549,7 @@ class System:
         self.u_alive = np.ones(ng)
         self.sig0_run = self.sig0.copy()
         self.UN = (self.unit_bus, self.kb.astype(float), self.u_xs, self.u_ns, self.u_nbl, self.u_lb, self.u_alive,
-                   self.sig, self.sig0_run, self.gsig, self.jloc, self.x_alg) + _jacobian_masks(self.gsig, self.jloc)
+                   self.sig, self.sig0_run, self.gsig, self.jloc, self.x_alg) + jacobian_masks(self.gsig, self.jloc)
         self.y_val = np.zeros(len(self.y_idx), complex)
         nb = self.nb
         self.dead = np.zeros(nb)

@@ -36,9 +36,21 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from pfscreen.models.scratch import noref
+
 PIVOT_TOL = 1e-10
 DENSE_MAX = 12     # a block this small is inverted densely: its n² product vectorizes and beats
                    # the sparse solve's indexing (ieee11's units: 7.3 ms a run sparse, 6.7 dense)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def views(EL):
+    """The per-unit elimination's arrays (System.EL) as views without a reference count,
+    for the loops that call ``factor``/``solve`` once per unit (``models/scratch.py``)."""
+    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw) = EL
+    return (noref(Fu), noref(Bm), noref(Cm), noref(Awork), noref(vw), noref(Wk), noref(piv), noref(perm),
+            noref(ipos), noref(pat), noref(opat), noref(nbr), noref(cnt), noref(usym), noref(umode), noref(Lc),
+            noref(Uc), noref(Dg), noref(Fw))
 
 
 @njit(cache=True, error_model="numpy")
