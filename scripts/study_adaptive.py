@@ -67,6 +67,10 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--max-simulations", type=int, default=20000)
     ap.add_argument("--sample", type=int, default=None, help="N contingencies spread evenly over the list")
+    ap.add_argument("--m-bar", default="case", metavar="CAP",
+                    help="penalty cap M̄: 'case' (the case's, 0.1 by default), a number, or 'per-bus': "
+                         "0.1 × buses / 11 (the metric sums over buses and units, so the paper's cap on its "
+                         "11-bus grid, scaled to the grid)")
     ap.add_argument("-o", "--output", help="JSON file of the figures")
     a = ap.parse_args()
 
@@ -89,6 +93,9 @@ def main() -> int:
     # to 105 % of what the point needs and reported (engine/system.py, --init-limits extend)
     sel = GainSelection.parse(a.gains_for) if a.gains_for else None
     case = default_feedback(base, sel).with_init_limits("extend")
+    if a.m_bar != "case":
+        cap = 0.1 * len(case.buses) / 11 if a.m_bar == "per-bus" else float(a.m_bar)
+        case = replace(case, metric=replace(case.metric, m_bar=cap))
     opts = Options(locate_kinks=a.kinks == "locate")
     n_gains = len(case.gain_names())
     n1 = generate(case, "lines", kv_min=a.kv_min)
@@ -97,7 +104,7 @@ def main() -> int:
     if a.sample and a.sample < n_listed:
         pick = np.unique(np.linspace(0, n_listed - 1, a.sample).round().astype(int))
         cs = replace(cs, items=tuple(cs.items[i] for i in pick))
-    out: dict = {"case": a.case, "gains": n_gains, "gains_for": a.gains_for, "kinks": a.kinks, "kv_min": a.kv_min,
+    out: dict = {"case": a.case, "m_bar": case.metric.m_bar, "gains": n_gains, "gains_for": a.gains_for, "kinks": a.kinks, "kv_min": a.kv_min,
                  "contingencies_listed": n_listed, "contingencies_sampled": len(cs), "factor": a.factor}
     sims = 0
 
@@ -105,7 +112,7 @@ def main() -> int:
         print(f"[{time.perf_counter() - t_all:7.1f} s] {msg}", flush=True)
 
     log(f"{a.case}: {len(case.generators)} units, {n_gains} gains; {len(cs)} of {n_listed} N-1 line "
-        f"contingencies >= {a.kv_min:g} kV")
+        f"contingencies >= {a.kv_min:g} kV; M̄ = {case.metric.m_bar:.4g}")
     m_bar = case.metric.m_bar
     # thresholds from the base load with λ = 0 (an unset threshold screens against M̄)
     cs0 = replace(cs, items=tuple(replace(c, threshold=m_bar) for c in cs))
@@ -119,6 +126,9 @@ def main() -> int:
     cs = replace(cs0, items=tuple(keep))
     out.update(base_screen_s=time.perf_counter() - t0, contingencies=len(cs),
                left_out_unstable_or_failed_at_base=len(cs0) - len(cs))
+    for c, r in zip(cs0.items, r0.contingencies):
+        log(f"  base {c.name}: {r.status}, M = {r.metric:.4g} (M_f {r.metric_frequency:.4g}, "
+            f"M_v {r.metric_voltage:.4g})")
     log(f"base load: {len(cs)} contingencies kept ({len(cs0) - len(cs)} unstable or failed left out), "
         f"{out['base_screen_s']:.1f} s")
 
