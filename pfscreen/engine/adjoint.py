@@ -74,7 +74,8 @@ def newton_solve_t(R, UN, LU, EL, nx):
     """Solve (Newton matrix)ᵀ μ = R in place, with the factors of build_and_factor."""
     (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg, _gm, _jm) = UN
     (lu, dinv, order, diag, nb_ptr, nb_bus, nb_low, nb_up, tr_ptr, tr, y_slot, u_slot) = LU
-    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw) = unitlu.views(EL)
+    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw, fidx,
+     ftot) = unitlu.views(EL)
     ng = u_bus.shape[0]
     nb = order.shape[0]
     ry = R[nx:].reshape(nb, 2)
@@ -90,15 +91,12 @@ def newton_solve_t(R, UN, LU, EL, nx):
             ry[b, 0] -= a0
             ry[b, 1] -= a1
     solve_transposed(lu, dinv, order, nb_ptr, nb_bus, nb_low, nb_up, ry)
-    w = Wk[0]
     for u in range(ng):
         ns, x0 = u_ns[u], u_xs[u]
         b = u_bus[u]
         for c in range(ns):
-            w[c] = R[x0 + c] - Cm[u, 0, c] * ry[b, 0] - Cm[u, 1, c] * ry[b, 1]
-        unitlu.solve_t(u, ns, w, Fu, Lc, Uc, Dg, perm, nbr, cnt, umode, vw)
-        for r in range(ns):
-            R[x0 + r] = w[r]
+            R[x0 + c] -= Cm[u, 0, c] * ry[b, 0] + Cm[u, 1, c] * ry[b, 1]
+        unitlu.solve_t(u, ns, R, x0, Fu, Lc, Uc, Dg, fidx, ftot, umode, vw)
 
 
 @njit(cache=True, error_model="numpy")

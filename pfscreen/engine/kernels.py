@@ -421,7 +421,8 @@ def build_and_factor(cc, z, UN, NET, LU, EL):
     (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg, _gm, _jm) = UN
     (y_ptr, y_idx, y_val, dead, ld_ip, ld_iq, ld_sp, ld_sq, vlow, zc_pbus, zc_ibus) = NET
     (lu, dinv, order, diag, nb_ptr, nb_bus, nb_low, nb_up, tr_ptr, tr, y_slot, u_slot) = LU
-    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw) = unitlu.views(EL)
+    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw, fidx,
+     ftot) = unitlu.views(EL)
     nb = dead.shape[0]
     nx = z.shape[0] - 2 * nb
     lu[:, :, :] = 0.0
@@ -461,7 +462,8 @@ def build_and_factor(cc, z, UN, NET, LU, EL):
                     Awork[r, c] = jloc[u, r, c]
                 else:
                     Awork[r, c] = (1.0 if r == c else 0.0) - cc * jloc[u, r, c]
-        if not unitlu.factor(u, ns, Awork, Fw, Fu, Lc, Uc, Dg, perm, ipos, pat, opat, nbr, cnt, usym, umode, piv):
+        if not unitlu.factor(u, ns, Awork, Fw, Fu, Lc, Uc, Dg, perm, ipos, pat, opat, nbr, cnt, usym, umode, piv,
+                             fidx, ftot):
             return False
         # B = A_xx⁻¹ A_xy, column by column
         col = Wk[0]
@@ -472,7 +474,7 @@ def build_and_factor(cc, z, UN, NET, LU, EL):
                 col[c] = a if x_alg[x0 + c] else -cc * a
                 nz = nz or a != 0.0
             if nz:
-                unitlu.solve(u, ns, col, Fu, Lc, Uc, Dg, perm, nbr, cnt, umode, vw)
+                unitlu.solve(u, ns, col, 0, Fu, Lc, Uc, Dg, fidx, ftot, umode, vw)
             for r in range(ns):
                 Bm[u, r, k] = col[r]
         kb = u_kb[u] if alive else 0.0
@@ -500,30 +502,18 @@ def newton_solve(R, UN, LU, EL, nx):
     """Solve (Newton matrix) Δ = R in place for R = [R_x; R_y]."""
     (u_bus, u_kb, u_xs, u_ns, u_nbl, u_lb, u_alive, sig, sig0, gsig, jloc, x_alg, _gm, _jm) = UN
     (lu, dinv, order, diag, nb_ptr, nb_bus, nb_low, nb_up, tr_ptr, tr, y_slot, u_slot) = LU
-    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw) = unitlu.views(EL)
+    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw, fidx,
+     ftot) = unitlu.views(EL)
     ng = u_bus.shape[0]
     nb = order.shape[0]
-    w = Wk[0]
     for u in range(ng):
         ns, x0 = u_ns[u], u_xs[u]
-        if umode[u] != 0:
-            # a densely factorized (small) block holds its inverse: the product in place
-            for r in range(ns):
-                acc = 0.0
-                for c in range(ns):
-                    acc += Fu[u, r, c] * R[x0 + c]
-                w[r] = acc
-        else:
-            for r in range(ns):
-                w[r] = R[x0 + r]
-            unitlu.solve(u, ns, w, Fu, Lc, Uc, Dg, perm, nbr, cnt, umode, vw)
-        for r in range(ns):
-            R[x0 + r] = w[r]
+        unitlu.solve(u, ns, R, x0, Fu, Lc, Uc, Dg, fidx, ftot, umode, vw)
         b = u_bus[u]
         for i in range(2):
             acc = 0.0
             for c in range(ns):
-                acc += Cm[u, i, c] * w[c]
+                acc += Cm[u, i, c] * R[x0 + c]
             R[nx + 2 * b + i] -= acc
     ry = carray(_f8ptr(R.ctypes.data + 8 * nx), (nb, 2))
     solve(lu, dinv, order, nb_ptr, nb_bus, nb_low, nb_up, ry)

@@ -567,13 +567,14 @@ class System:
         m = max(nsm, 1)
         # per-unit elimination (kernels.build_and_factor, engine/unitlu.py): the LU of each
         # unit's block (dense inverse), B, C, scratch, the unit patterns (ordering, filled
-        # pattern), the compact sparse factors and their scratch
+        # pattern), the compact sparse factors, their scratch and their entry list
         self.EL = (np.zeros((ng, m, m)), np.zeros((ng, m, 2 * int(self.u_nbl.max()))), np.zeros((ng, 2, m)),
                    np.zeros((m, m)), np.zeros(m), np.zeros((m, m)), np.zeros(m, np.int64),
                    np.zeros((ng, m), np.int64), np.zeros((ng, m), np.int64), np.zeros((ng, m, m), np.uint8),
                    np.zeros((ng, m, m), np.uint8), np.zeros((ng, m * m), np.int64), np.zeros((ng, m), np.int64),
                    np.zeros(ng, np.int64), np.zeros(ng, np.int64),
-                   np.zeros((ng, m * m)), np.zeros((ng, m * m)), np.zeros((ng, m)), np.zeros((m, m)))
+                   np.zeros((ng, m * m)), np.zeros((ng, m * m)), np.zeros((ng, m)), np.zeros((m, m)),
+                   np.zeros((ng, m * m, 2), np.int32), np.zeros(ng, np.int64))
 
     def mode_index(self) -> np.ndarray:
         """Positions of every family's discrete modes in the flat family buffer FAM[2]."""

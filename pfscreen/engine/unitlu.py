@@ -24,9 +24,15 @@ works on the unit's pattern only:
 
 Storage: pivot by pivot, one run per unit: pivot position k's ``cnt[u, k]`` entries of
 L's column and U's row are ``Lc[u, o + a]``, ``Uc[u, o + a]`` at the positions
-``nbr[u, o + a]`` (o = Σ_{j<k} cnt[u, j]), ``Dg[u, k]`` the inverse pivot; a unit's
-factors are contiguous (~70 entries on ACTIVSg2000, a few cache lines: stored a row of
-the m×m slab per pivot they took one line each, and a solve waited on memory).
+``nbr[u, o + a]`` (o = Σ_{j<k} cnt[u, j]); U's row is stored divided by its pivot
+(U = D (I + Ũ)), and ``Dg[u, i]`` is the inverse pivot of state i. A unit's factors are
+contiguous (~70 entries on ACTIVSg2000, a few cache lines: stored a row of the m×m slab
+per pivot they took one line each, and a solve waited on memory).
+``fidx[u, a]`` = (state of entry a's pivot, state of its row/column) and ``ftot[u]`` the
+entry count, both from the symbolic step: a substitution is then one loop over the
+entries in state order, with no permutation and no inner loop per pivot (the pivots'
+few entries each, 0 to 5, made the loop exits unpredictable: a solve took 117 µs for
+ACTIVSg2000's 334 units, 68 µs as one loop).
 ``Fu[u]`` is the explicit inverse in state order when ``umode[u] = 1``;
 ``perm[u, k]`` is the state at pivot position k and ``ipos`` its inverse.
 """
@@ -47,15 +53,17 @@ DENSE_MAX = 12     # a block this small is inverted densely: its n² product vec
 def views(EL):
     """The per-unit elimination's arrays (System.EL) as views without a reference count,
     for the loops that call ``factor``/``solve`` once per unit (``models/scratch.py``)."""
-    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw) = EL
+    (Fu, Bm, Cm, Awork, vw, Wk, piv, perm, ipos, pat, opat, nbr, cnt, usym, umode, Lc, Uc, Dg, Fw, fidx,
+     ftot) = EL
     return (noref(Fu), noref(Bm), noref(Cm), noref(Awork), noref(vw), noref(Wk), noref(piv), noref(perm),
             noref(ipos), noref(pat), noref(opat), noref(nbr), noref(cnt), noref(usym), noref(umode), noref(Lc),
-            noref(Uc), noref(Dg), noref(Fw))
+            noref(Uc), noref(Dg), noref(Fw), noref(fidx), noref(ftot))
 
 
 @njit(cache=True, error_model="numpy")
-def symbolic(u, n, opat, perm, ipos, pat, nbr, cnt, usym):
-    """Minimum-degree ordering and filled pattern of unit u's block from ``opat[u]``."""
+def symbolic(u, n, opat, perm, ipos, pat, nbr, cnt, usym, fidx, ftot):
+    """Minimum-degree ordering and filled pattern of unit u's block from ``opat[u]``, and
+    the substitutions' entry list (fidx, ftot)."""
     adj = np.zeros((n, n), np.bool_)
     for r in range(n):
         for c in range(n):
@@ -92,11 +100,14 @@ def symbolic(u, n, opat, perm, ipos, pat, nbr, cnt, usym):
         for j in range(k + 1, n):
             if adj[v, perm[u, j]]:
                 nbr[u, off + c] = j
+                fidx[u, off + c, 0] = v
+                fidx[u, off + c, 1] = perm[u, j]
                 c += 1
                 pat[u, k, j] = 1
                 pat[u, j, k] = 1
         cnt[u, k] = c
         off += c
+    ftot[u] = off
     usym[u] += 1
 
 
@@ -141,7 +152,7 @@ def _dense_inverse(A, n, Ainv, piv):
 
 
 @njit(cache=True, error_model="numpy")
-def factor(u, n, A, Fw, Fu, Lc, Uc, Dg, perm, ipos, pat, opat, nbr, cnt, usym, umode, piv):
+def factor(u, n, A, Fw, Fu, Lc, Uc, Dg, perm, ipos, pat, opat, nbr, cnt, usym, umode, piv, fidx, ftot):
     """Factorize unit u's block A[:n, :n] (state order; Fw an n×n scratch): the sparse
     factors into Lc, Uc, Dg (or, dense, the inverse into Fu[u]). False if singular."""
     if n <= DENSE_MAX:
@@ -160,7 +171,7 @@ def factor(u, n, A, Fw, Fu, Lc, Uc, Dg, perm, ipos, pat, opat, nbr, cnt, usym, u
                     if not grow and pat[u, ipos[u, r], ipos[u, c]] == 0:
                         grow = True
     if grow:
-        symbolic(u, n, opat, perm, ipos, pat, nbr, cnt, usym)
+        symbolic(u, n, opat, perm, ipos, pat, nbr, cnt, usym, fidx, ftot)
     for r in range(n):
         pr = ipos[u, r]
         for c in range(n):
@@ -174,7 +185,7 @@ def factor(u, n, A, Fw, Fu, Lc, Uc, Dg, perm, ipos, pat, opat, nbr, cnt, usym, u
             ok = False
             break
         inv = 1.0 / d
-        Dg[u, k] = inv
+        Dg[u, perm[u, k]] = inv
         m = cnt[u, k]
         for b in range(m):
             Uc[u, off + b] = Fw[k, nbr[u, off + b]]
@@ -185,6 +196,8 @@ def factor(u, n, A, Fw, Fu, Lc, Uc, Dg, perm, ipos, pat, opat, nbr, cnt, usym, u
             if li != 0.0:
                 for b in range(m):
                     Fw[i, nbr[u, off + b]] -= li * Uc[u, off + b]
+        for b in range(m):
+            Uc[u, off + b] *= inv
         k += 1
         off += m
     if ok:
@@ -195,68 +208,46 @@ def factor(u, n, A, Fw, Fu, Lc, Uc, Dg, perm, ipos, pat, opat, nbr, cnt, usym, u
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _dense_apply(Fb, n, v, w, transposed):
-    """v[:n] = Fb v (or Fbᵀ v): a unit factorized densely holds its explicit inverse."""
+def _dense_apply(Fb, n, v, o, w, transposed):
+    """v[o:o+n] = Fb v (or Fbᵀ v): a unit factorized densely holds its explicit inverse."""
     for r in range(n):
         acc = 0.0
         for c in range(n):
-            acc += (Fb[c, r] if transposed else Fb[r, c]) * v[c]
+            acc += (Fb[c, r] if transposed else Fb[r, c]) * v[o + c]
         w[r] = acc
     for r in range(n):
-        v[r] = w[r]
+        v[o + r] = w[r]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _substitute(u, n, v, o, X, Y, Dg, fidx, ftot):
+    """v[o:o+n] = (I + Y)⁻¹ Dg (I + X)⁻¹ v over the entry list: X's entries below the
+    diagonal (forward, pivots ascending), Y's above it (backward, pivots descending)."""
+    t = ftot[u]
+    for a in range(t):
+        v[o + fidx[u, a, 1]] -= X[u, a] * v[o + fidx[u, a, 0]]
+    for i in range(n):
+        v[o + i] *= Dg[u, i]
+    for a in range(t - 1, -1, -1):
+        v[o + fidx[u, a, 0]] -= Y[u, a] * v[o + fidx[u, a, 1]]
 
 
 @njit(cache=True, error_model="numpy")
-def solve(u, n, v, Fu, Lc, Uc, Dg, perm, nbr, cnt, umode, w):
-    """v[:n] = A_u⁻¹ v[:n] (state order), with the factors of ``factor``; w scratch (≥ n).
-    The factors are stored pivot by pivot in the order of ``nbr`` (L's column, U's row):
-    each substitution reads them contiguously."""
+def solve(u, n, v, o, Fu, Lc, Uc, Dg, fidx, ftot, umode, w):
+    """v[o:o+n] = A_u⁻¹ v[o:o+n] (state order), with the factors of ``factor``; w
+    scratch (≥ n). P A Pᵀ = L D (I + Ũ): forward with L, the inverse pivots, backward
+    with Ũ."""
     if umode[u] != 0:
-        _dense_apply(Fu[u], n, v, w, False)
-        return
-    for k in range(n):
-        w[k] = v[perm[u, k]]
-    off = 0
-    for k in range(n):
-        wk = w[k]
-        m = cnt[u, k]
-        if wk != 0.0:
-            for a in range(off, off + m):
-                w[nbr[u, a]] -= Lc[u, a] * wk
-        off += m
-    for k in range(n - 1, -1, -1):
-        off -= cnt[u, k]
-        s = w[k]
-        for a in range(off, off + cnt[u, k]):
-            s -= Uc[u, a] * w[nbr[u, a]]
-        w[k] = s * Dg[u, k]
-    for k in range(n):
-        v[perm[u, k]] = w[k]
+        _dense_apply(Fu[u], n, v, o, w, False)
+    else:
+        _substitute(u, n, v, o, Lc, Uc, Dg, fidx, ftot)
 
 
 @njit(cache=True, error_model="numpy")
-def solve_t(u, n, v, Fu, Lc, Uc, Dg, perm, nbr, cnt, umode, w):
-    """v[:n] = A_u⁻ᵀ v[:n] (state order): the transposed solve of ``solve``."""
+def solve_t(u, n, v, o, Fu, Lc, Uc, Dg, fidx, ftot, umode, w):
+    """v[o:o+n] = A_u⁻ᵀ v[o:o+n] (state order): (P A Pᵀ)ᵀ = (I + Ũ)ᵀ D Lᵀ, forward with
+    Ũᵀ, the inverse pivots, backward with Lᵀ."""
     if umode[u] != 0:
-        _dense_apply(Fu[u], n, v, w, True)
-        return
-    # (P A Pᵀ)ᵀ = Uᵀ Lᵀ: forward with Uᵀ, then backward with Lᵀ
-    for k in range(n):
-        w[k] = v[perm[u, k]]
-    off = 0
-    for k in range(n):
-        wk = w[k] * Dg[u, k]
-        w[k] = wk
-        m = cnt[u, k]
-        if wk != 0.0:
-            for a in range(off, off + m):
-                w[nbr[u, a]] -= Uc[u, a] * wk
-        off += m
-    for k in range(n - 1, -1, -1):
-        off -= cnt[u, k]
-        s = w[k]
-        for a in range(off, off + cnt[u, k]):
-            s -= Lc[u, a] * w[nbr[u, a]]
-        w[k] = s
-    for k in range(n):
-        v[perm[u, k]] = w[k]
+        _dense_apply(Fu[u], n, v, o, w, True)
+    else:
+        _substitute(u, n, v, o, Uc, Lc, Dg, fidx, ftot)

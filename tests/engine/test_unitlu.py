@@ -23,21 +23,24 @@ def _arrays(ng=1, m=M):
                 Fw=np.zeros((m, m)), perm=np.zeros((ng, m), np.int64), ipos=np.zeros((ng, m), np.int64),
                 pat=np.zeros((ng, m, m), np.uint8), opat=np.zeros((ng, m, m), np.uint8),
                 nbr=np.zeros((ng, m * m), np.int64), cnt=np.zeros((ng, m), np.int64),
-                usym=np.zeros(ng, np.int64), umode=np.zeros(ng, np.int64), piv=np.zeros(m, np.int64))
+                usym=np.zeros(ng, np.int64), umode=np.zeros(ng, np.int64), piv=np.zeros(m, np.int64),
+                fidx=np.zeros((ng, m * m, 2), np.int32), ftot=np.zeros(ng, np.int64))
 
 
 def _factor(a, A, u=0):
     return unitlu.factor(u, A.shape[0], np.ascontiguousarray(A), a["Fw"], a["Fu"], a["Lc"], a["Uc"], a["Dg"],
                          a["perm"], a["ipos"], a["pat"],
-                         a["opat"], a["nbr"], a["cnt"], a["usym"], a["umode"], a["piv"])
+                         a["opat"], a["nbr"], a["cnt"], a["usym"], a["umode"], a["piv"], a["fidx"], a["ftot"])
 
 
-def _solve(a, b, transposed=False, u=0):
-    v = np.zeros(M)
-    v[:len(b)] = b
+def _solve(a, b, transposed=False, u=0, o=3):
+    """The solve on a segment at offset o of a longer vector, the rest left untouched."""
+    v = np.full(M + 2 * o, 9.0)
+    v[o:o + len(b)] = b
     f = unitlu.solve_t if transposed else unitlu.solve
-    f(u, len(b), v, a["Fu"], a["Lc"], a["Uc"], a["Dg"], a["perm"], a["nbr"], a["cnt"], a["umode"], np.zeros(M))
-    return v[:len(b)]
+    f(u, len(b), v, o, a["Fu"], a["Lc"], a["Uc"], a["Dg"], a["fidx"], a["ftot"], a["umode"], np.zeros(M))
+    assert (v[:o] == 9.0).all() and (v[o + len(b):] == 9.0).all()
+    return v[o:o + len(b)]
 
 
 def _block(rng, n, density=0.15, c=0.005):
