@@ -238,3 +238,31 @@ def test_event_list_sweep_resumes(event_files, event_sweep, tmp_path, monkeypatc
     assert resumed["scales"] == event_sweep["scales"]
     with h5py.File(out) as f:
         assert f.attrs["status"] == "complete" and f["penalties"].shape == (3, len(event_sweep["gain_sets"]), 3)
+
+
+@pytest.mark.parametrize("command", ["optimize", "sweep-load"])
+def test_missing_threshold_named_with_its_line(tmp_path, command):
+    """optimize and sweep-load need every P̄_i: the error names the file, the line of the
+    first contingency without one and how to calibrate them (exit 2, no traceback)."""
+    p = tmp_path / "f.yaml"
+    p.write_text("defaults: {duration: 0.1}\ncontingencies:\n  - {bus: 4, threshold: 0.01}\n  - {bus: 5}\n"
+                 "  - {bus: 6}\n")
+    args = [command, "ieee11", str(p)] + (["--scales", "1.0:1.1:0.1"] if command == "sweep-load" else [])
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 2, r.output
+    assert f"{p}:4: contingencies[1]" in r.output and "no threshold for bus5 (and 1 more)" in r.output
+    assert "--calibrate-thresholds" in r.output and "Traceback" not in r.output
+
+
+def test_library_optimizer_and_sweep_refuse_missing_thresholds():
+    from pfscreen.errors import InputError
+    from pfscreen.io.contingencies import parse_contingencies
+    from pfscreen.io.yamlio import read_yaml
+    from pfscreen.studies.optimization import Optimizer
+    from pfscreen.studies.sweep import sweep
+    case = load_case("ieee11")
+    cs = parse_contingencies(read_yaml("f.yaml", "contingencies:\n  - {bus: 4, duration: 0.1}\n"))
+    with pytest.raises(InputError, match="no threshold for bus4"):
+        Optimizer(case, cs, pool=None)
+    with pytest.raises(InputError, match="no threshold for bus4"):
+        sweep(case, cs, [1.0])

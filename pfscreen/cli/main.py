@@ -453,13 +453,11 @@ def _need_gains(case) -> None:
                             if case.sources else ""), case.file, "generators[].feedback")
 
 
-def _load_faults(faults_name, case, hint=" (calibrate them with screen --calibrate-thresholds)"):
+def _load_faults(faults_name, case):
     from pfscreen.io.contingencies import load_contingencies
     cset = load_contingencies(faults_name)
     cset.check_against(case)
-    missing = [c.name for c in cset if c.threshold is None]
-    if missing:
-        raise InputError(f"no threshold for {', '.join(missing)}{hint}", cset.file, "contingencies")
+    cset.require_thresholds()
     return cset
 
 
@@ -507,7 +505,7 @@ def sweep_load(case_name, faults_name, scales, jobs, warm_start, bounds, max_ite
     svals = parse_scales(scales)
     case, _ = prepare_case(case_name, gains_file or warm_start, None, case_opts, gains_for)
     _need_gains(case)
-    cset = _load_faults(faults_name, case, "")
+    cset = _load_faults(faults_name, case)
     lo, hi = parse_bounds(bounds) if bounds else (-DEFAULT_BOUND, DEFAULT_BOUND)
     oo = OptimizeOptions(bounds=(lo, hi), max_iterations=max_iterations, max_simulations=max_simulations,
                          gradient=gradient)

@@ -125,6 +125,10 @@ def _describe(e: Event) -> str:
     return f"{e.t:g} s {what}"
 
 
+CALIBRATE_HINT = (": set 'threshold' per contingency or in 'defaults', or calibrate them at the base load with "
+                  "screen --calibrate-thresholds")
+
+
 @dataclass(frozen=True)
 class ContingencySet:
     items: tuple[Contingency, ...]
@@ -167,6 +171,14 @@ class ContingencySet:
                 warnings.append(f"{c.name}: {', '.join(rp.uncleared)} is never cleared (the run will be reported "
                                 "incomplete)")
         return warnings
+
+    def require_thresholds(self, hint: str = CALIBRATE_HINT) -> None:
+        """The optimizer and the sweep need every P̄_i: an InputError naming the first
+        contingency without one (at its line) and, in ``hint``, how to get them."""
+        missing = [c for c in self.items if c.threshold is None]
+        if missing:
+            more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+            raise self._error(missing[0].path, f"no threshold for {missing[0].name}{more}{hint}")
 
     def span(self, case: Case) -> float:
         """How long past ``case``'s fault time the longest disturbance lasts, s: a bus

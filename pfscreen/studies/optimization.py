@@ -117,6 +117,7 @@ class Optimizer:
                  on_iteration: Callable[[dict], None] | None = None,
                  on_event: Callable[[dict], None] | None = None):
         cset.check_against(case)
+        cset.require_thresholds()
         self.case, self.cset, self.pool = case, cset, pool
         # bus faults and event lists (N-1 lists) as tasks, cleared after a working duration
         self.tasks = ContingencyTasks(case, cset)

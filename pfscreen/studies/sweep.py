@@ -111,6 +111,7 @@ def sweep(case: Case, cset: ContingencySet, scales, *, gains=None, jobs: int | N
     interrupted run (from the output file) to continue from. Simulations run on ``pool``
     or an executor opened for the call (``executor``, ``jobs``: as ``screen``)."""
     cset.check_against(case)
+    cset.require_thresholds()
     names = case.gain_names()
     lam0 = np.zeros(len(names)) if gains is None else np.asarray(gains, dtype=float)
     sets = [lam0.copy()]
