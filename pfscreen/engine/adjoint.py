@@ -769,7 +769,7 @@ def _grid(system, traj, Z, opts, M, midx):
         while ht >= opts.h_min and not found:
             zk = Z[k - 1].copy()          # the integrator's predictor differs: same solution within tol
             ok, _ = newton(zk, zn, fn, 0.5 * ht, F, R, zc1, FAM, UN, NET, MON, system.LU, system.EL, opts.tol,
-                           opts.max_iter, np.False_, np.zeros(1), nstat)
+                           opts.max_iter, np.False_, np.zeros(1), nstat, system.ENG)
             if not ok:
                 ht, fac = 0.5 * ht, 0.5 * fac
                 continue
@@ -798,7 +798,7 @@ def _grid(system, traj, Z, opts, M, midx):
             # the located step itself, as Newton left it (UPDATE then clips what reached a limit)
             zl = Z[k].copy()
             okl, _ = newton(zl, zn, fn, 0.5 * hk, F, R, zc1, FAM, UN, NET, MON, system.LU, system.EL, opts.tol,
-                            opts.max_iter, np.False_, np.zeros(1), nstat)
+                            opts.max_iter, np.False_, np.zeros(1), nstat, system.ENG)
             loc[k] = len(rows)
             rows.append((hk / ht, ht, aq, bq, ga, gla, zk.copy(), gb, glb, zl if okl else Z[k].copy()))
         if not found:

@@ -41,7 +41,6 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from pfscreen.engine.kernels import build_and_factor, evaluate, newton_solve
 from pfscreen.models.base import JAC, UPDATE
 
 # flags and booleans passed between compiled functions as typed values, not literals: a
@@ -72,11 +71,13 @@ def _copy(dst, src):
 
 
 @njit(cache=True, error_model="numpy")
-def newton(zk, zn, fn, cc, F, R, zc, FAM, UN, NET, MON, LU, EL, tol, max_iter, have_lu, lu_cc, stats):
+def newton(zk, zn, fn, cc, F, R, zc, FAM, UN, NET, MON, LU, EL, tol, max_iter, have_lu, lu_cc, stats, ENG):
     """Newton iteration for one step (cc = h/2) or an algebraic jump (cc = 0) from the
     predictor zk (updated in place). ``have_lu``: the factorization in LU/EL may be
     reused (it is refreshed when convergence is slow); every factorization records its cc
-    in lu_cc[0]. Returns (converged, a factorization is in LU/EL)."""
+    in lu_cc[0]. ENG: the engine's kernels (``kernels.engine_table``). Returns
+    (converged, a factorization is in LU/EL)."""
+    evaluate, build_and_factor, newton_solve = ENG
     nb = NET[3].shape[0]
     N = zk.shape[0]
     nx = N - 2 * nb
@@ -184,15 +185,16 @@ def _snap(fb, midx, dst, k):
         dst[k, q] = fb[midx[q]]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter, max_spread,
             rec_t, rec_z, rec_idx, rec_s, sig_rows, nrec, stats, ang_idx, island, n_island, zc_n, zc_hits, zc_loc,
-            MR):
+            MR, ENG):
     """Trapezoidal steps from t to t_stop, recording every accepted point. Returns
     (status, t, nrec): 0 reached t_stop, 1 loss of synchronism, 2 Newton failed,
     3 record buffer full (call again to continue). MR = (mode positions, M, Prior, Mj):
     the modes after (M) and before (Prior) each point's last UPDATE, for the adjoint
     (engine/adjoint.py; no positions: nothing recorded)."""
+    evaluate = ENG[0]
     nb = NET[3].shape[0]
     N = z.shape[0]
     nx = N - 2 * nb
@@ -200,6 +202,9 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
     R = np.empty(N)
     zprev = np.empty(N)
     zprev2 = np.empty(N)
+    zn = np.empty(N)
+    zk = np.empty(N)
+    fn = np.empty(nx)
     zc0 = np.empty(zc_n)
     zc1 = np.empty(zc_n)
     zc_last = np.full(zc_n, -1000000, np.int64)
@@ -222,27 +227,32 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
         h_try, target = h, -1.0
         if t + h_try > t_stop - 1e-9 * h_nom:
             h_try, target = t_stop - t, t_stop
-        fn = F[:nx].copy()
-        zn = z.copy()
+        for k in range(nx):
+            fn[k] = F[k]
+        _copy(zn, z)
         located = False
         while True:
             # predictor: the polynomial through the last (up to) three points, evaluated at t + h
+            # (loops, not array expressions: those compile to seconds of broadcasting code)
             if n_prev >= 2:
                 # Lagrange weights for nodes 0 (zn), -hprev, -(hprev + hprev2) at +h_try
                 a1, a2 = hprev, hprev + hprev2
                 w0 = (h_try + a1) * (h_try + a2) / (a1 * a2)
                 w1 = -h_try * (h_try + a2) / (a1 * (a2 - a1))
                 w2 = h_try * (h_try + a1) / (a2 * (a2 - a1))
-                zk = w0 * zn + w1 * zprev + w2 * zprev2
+                for k in range(N):
+                    zk[k] = w0 * zn[k] + w1 * zprev[k] + w2 * zprev2[k]
             elif n_prev == 1:
-                zk = zn + (zn - zprev) * (h_try / hprev)
+                r = h_try / hprev
+                for k in range(N):
+                    zk[k] = zn[k] + (zn[k] - zprev[k]) * r
             else:
-                zk = zn.copy()
+                _copy(zk, zn)
             if not (0.7 * lu_cc[0] < 0.5 * h_try < 1.4 * lu_cc[0]):
                 have_lu = no_lu        # a matrix made for a step this different would converge slowly
             stale = have_lu
             ok, have_lu = newton(zk, zn, fn, 0.5 * h_try, F, R, zc1, FAM, UN, NET, MON, LU, EL, tol, max_iter,
-                                 have_lu, lu_cc, stats)
+                                 have_lu, lu_cc, stats, ENG)
             if ok:
                 # a discrete change inside the step: redo it to end where it happens
                 theta = 1.0
@@ -313,11 +323,12 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
     return 0, t, nrec
 
 
-@njit(cache=True, error_model="numpy")
-def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n, MR, k):
+@njit(cache=True, inline="always", error_model="numpy")
+def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n, MR, k, ENG):
     """The algebraic jump after an event: modes re-decided (recorded as MR[3][k], the
     jump's modes), then g(x, y) = 0 (and the algebraic states) solved with the
     differential states held. True on success."""
+    evaluate = ENG[0]
     N = z.shape[0]
     nb = NET[3].shape[0]
     nx = N - 2 * nb
@@ -327,11 +338,12 @@ def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n, MR, k):
     f_upd = np.int64(UPDATE)
     evaluate(z, F, f_upd, FAM, UN, NET, MON, zc)
     _snap(FAM[2], MR[0], MR[3], k)
-    zn = z.copy()
+    zn = np.empty(N)
+    _copy(zn, z)
     fn = np.zeros(nx)
     no_lu = np.zeros(1, np.bool_)[0]
     ok, _ = newton(z, zn, fn, 0.0 * tol, F, R, zc, FAM, UN, NET, MON, LU, EL, tol, 4 * max_iter, no_lu,
-                   np.zeros(1), stats)
+                   np.zeros(1), stats, ENG)
     if ok:
         evaluate(z, F, f_upd, FAM, UN, NET, MON, zc)
     return ok
@@ -340,7 +352,7 @@ def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n, MR, k):
 @njit(cache=True, error_model="numpy")
 def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, T_island, T_nisl, t_end,
                  FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter, max_spread,
-                 rec_t, rec_z, rec_idx, rec_s, sig_rows, rec_seg, nrec, stats, ang_idx, zc_n, zc_hits, zc_loc, MR):
+                 rec_t, rec_z, rec_idx, rec_s, sig_rows, rec_seg, nrec, stats, ang_idx, zc_n, zc_hits, zc_loc, MR, ENG):
     """The whole run in one compiled call: steps from (t, topology segment ``seg``) to
     t_end through the event instants t_ev; after event k the topology is T_*[k + 1]
     (Y values, dead buses, loads, monitored-branch status and two-ports, unit status, reference offsets,
@@ -357,7 +369,7 @@ def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T
         t_stop = min(t_ev[seg] if seg < K else t_end, t_end)
         code, t, n2 = advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter, max_spread,
                               rec_t, rec_z, rec_idx, rec_s, sig_rows, nrec, stats, ang_idx, T_island[seg],
-                              T_nisl[seg], zc_n, zc_hits, zc_loc, MR)
+                              T_nisl[seg], zc_n, zc_hits, zc_loc, MR, ENG)
         for q in range(nrec, n2):
             rec_seg[q] = seg
         nrec = n2
@@ -381,7 +393,7 @@ def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T
         _copy(u_alive, T_alive[seg])
         for r in range(sig0.shape[0]):
             _copy(sig0[r], T_sig0[seg, r])
-        if not jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n, MR, nrec):
+        if not jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n, MR, nrec, ENG):
             return 4, t, seg, nrec
         _record(z, t, rec_t, rec_z, rec_idx, rec_s, sig_rows, sig, nrec)
         rec_seg[nrec] = seg

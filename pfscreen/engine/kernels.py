@@ -29,6 +29,10 @@ from numba import carray, njit, types
 from numba.extending import intrinsic
 from numba.typed import List
 
+import warnings
+
+from numba.core.errors import NumbaExperimentalFeatureWarning
+
 from pfscreen.engine import unitlu
 from pfscreen.models.base import F, JAC, KERNEL_SIG, SIG, UPDATE, Y
 from pfscreen.models.scratch import f8ptr as _f8ptr, i8ptr as _i8ptr, keep, noref
@@ -39,6 +43,11 @@ S_PE, S_QE, S_DPREF = SIG["PE"], SIG["QE"], SIG["DPREF"]
 PEQE = -1          # pseudo family call: PE, QE from the terminal voltage and current
 DPCOL = 16         # evaluate flag (with JAC): the last column of gsig/jloc is ∂/∂DPREF (engine/adjoint.py)
 
+
+# the family kernels and the engine's own kernels (engine_table) are first-class functions:
+# numba warns that the feature is experimental whenever it types a tuple or call holding one
+# (every run_segments call)
+warnings.filterwarnings("ignore", category=NumbaExperimentalFeatureWarning)
 
 _FT = types.FunctionType(KERNEL_SIG)
 _LT = types.ListType(_FT)
@@ -524,3 +533,28 @@ def newton_solve(R, UN, LU, EL, nx):
             d0, d1 = ry[b, 0], ry[b, 1]
             for r in range(ns):
                 R[x0 + r] -= Bm[u, r, 2 * q] * d0 + Bm[u, r, 2 * q + 1] * d1
+
+
+def engine_table(z, FAM, UN, NET, MON, LU, EL) -> tuple:
+    """(evaluate, build_and_factor, newton_solve) as first-class functions (numba
+    ``FunctionType``) for these argument types, for the integrator (``integrator.newton``,
+    ``run_segments``). Called through a pointer, each is compiled once: called directly, its
+    code would be linked into every compiled caller and generated again there (on ieee11
+    that was ~10 s of a cold first use). Every case has the same argument types."""
+    from numba import typeof
+    from numba.core.types.function_type import CompileResultWAP
+    tz, tF, tU, tN, tM, tL, tE = (typeof(a) for a in (z, FAM, UN, NET, MON, LU, EL))
+    key = (tz, tF, tU, tN, tM, tL, tE)
+    if key not in _TABLES:
+        sigs = ((evaluate, types.none(tz, tz, types.int64, tF, tU, tN, tM, tz)),
+                (build_and_factor, types.boolean(types.float64, tz, tU, tN, tL, tE)),
+                (newton_solve, types.none(tz, tU, tL, tE, types.int64)))
+        out = []
+        for disp, sig in sigs:
+            disp.compile(sig)
+            out.append(CompileResultWAP(disp.overloads[sig.args]))
+        _TABLES[key] = tuple(out)
+    return _TABLES[key]
+
+
+_TABLES: dict = {}

@@ -3,7 +3,7 @@ lacks are compiled by two child processes, which write them to the cache; the pa
 (System) meanwhile solves the power flow and builds its arrays, then loads them.
 
 On a cold cache a large case compiles for about a minute in one process (the engine's
-kernels ~18 s, each family 0.2-4 s); split over two processes it takes about half. The
+kernels ~14 s, each family 0.2-4 s); split over two processes it takes about half. The
 split is by *compile groups*: families whose kernels reach a common non-inlined compiled
 helper (e.g. the four subtransient machines, IEEET1 and the DC16 exciters) are compiled
 in the same child, since two processes must never compile (and write the cache index of)
@@ -26,7 +26,8 @@ ENV = "PFSCREEN_PARALLEL_COMPILE"
 MIN_SPLIT_S = 4.0         # the lighter child's estimated work (CPU s) below which children do not pay:
                           # each costs ~1 s to start, the engine is no faster in one, and a cold
                           # ieee11 (engine ~18 s, its families ~2 s) measured 2-3 s slower split
-ENGINE_S = 18.0           # the engine's compile time, CPU s, in the units of _cost
+ENGINE_S = 14.0           # the engine's compile time, CPU s, in the units of _cost (18 before the
+                          # integrator called the engine's kernels through pointers)
 _CHILD_TIMEOUT_S = 600.0
 
 _pending: list = []       # (Popen, lock fd) of running children
@@ -35,8 +36,9 @@ _pending: list = []       # (Popen, lock fd) of running children
 def _engine_dispatchers():
     from pfscreen.engine import integrator, kernels
     from pfscreen.network import sparse
+    # (integrator.advance and jump are inlined into run_segments: no cache entries of their own)
     return [kernels.evaluate, kernels.build_and_factor, kernels.newton_solve, integrator.newton,
-            integrator.advance, integrator.jump, integrator.run_segments, sparse.factor, sparse.solve]
+            integrator.run_segments, sparse.factor, sparse.solve]
 
 
 def _cached(disp, sig=None) -> bool:

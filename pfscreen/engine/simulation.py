@@ -100,11 +100,12 @@ def integrate(system, events: list, t_end: float, opts: Options | None = None, s
     evaluate(z, np.empty(system.N), UPDATE, system.FAM, system.UN, system.NET, system.MON, np.empty(system.zc_n))
     _record(z, 0.0, rec_t, rec_z, rec_idx, rec_s, sig_rows, system.sig, 0)
     nrec, t, seg = 1, 0.0, 0
+    ENG = system.ENG
     while True:
         code, t, seg, nrec = run_segments(z, t, seg, *T, t_end, system.FAM, system.UN, system.NET, system.MON,
                                           system.LU, system.EL, o.h, o.h_min, o.tol, o.max_iter, o.max_spread,
                                           rec_t, rec_z, rec_idx, rec_s, sig_rows, rec_seg, nrec, stats,
-                                          system.ang_idx, system.zc_n, zc_hits, system.zc_locate(o), MR)
+                                          system.ang_idx, system.zc_n, zc_hits, system.zc_locate(o), MR, ENG)
         if code != 3:
             break
         rec_t = np.concatenate([rec_t, np.empty_like(rec_t)])

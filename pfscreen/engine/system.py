@@ -576,6 +576,13 @@ class System:
                    np.zeros((ng, m * m)), np.zeros((ng, m * m)), np.zeros((ng, m)), np.zeros((m, m)),
                    np.zeros((ng, m * m, 2), np.int32), np.zeros(ng, np.int64))
 
+    @property
+    def ENG(self) -> tuple:
+        """The engine's kernels as first-class functions, for the integrator
+        (``kernels.engine_table``)."""
+        from pfscreen.engine.kernels import engine_table
+        return engine_table(self.z0, self.FAM, self.UN, self.NET, self.MON, self.LU, self.EL)
+
     def mode_index(self) -> np.ndarray:
         """Positions of every family's discrete modes in the flat family buffer FAM[2]."""
         from pfscreen.engine.kernels import M_N, M_NM, O_MODE
