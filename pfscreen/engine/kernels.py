@@ -535,23 +535,37 @@ def newton_solve(R, UN, LU, EL, nx):
                 R[x0 + r] -= Bm[u, r, 2 * q] * d0 + Bm[u, r, 2 * q + 1] * d1
 
 
+def engine_signatures(z, FAM, UN, NET, MON, LU, EL) -> tuple:
+    """((dispatcher, signature), ...) of evaluate, build_and_factor and newton_solve for
+    these argument types (see ``engine_table``)."""
+    from numba import typeof
+    tz, tF, tU, tN, tM, tL, tE = (typeof(a) for a in (z, FAM, UN, NET, MON, LU, EL))
+    return ((evaluate, types.none(tz, tz, types.int64, tF, tU, tN, tM, tz)),
+            (build_and_factor, types.boolean(types.float64, tz, tU, tN, tL, tE)),
+            (newton_solve, types.none(tz, tU, tL, tE, types.int64)))
+
+
+def engine_table_type(*args):
+    """The numba type of ``engine_table(*args)``, known without compiling the kernels."""
+    return types.Tuple(tuple(types.FunctionType(sig) for _, sig in engine_signatures(*args)))
+
+
 def engine_table(z, FAM, UN, NET, MON, LU, EL) -> tuple:
     """(evaluate, build_and_factor, newton_solve) as first-class functions (numba
     ``FunctionType``) for these argument types, for the integrator (``integrator.newton``,
-    ``run_segments``). Called through a pointer, each is compiled once: called directly, its
-    code would be linked into every compiled caller and generated again there (on ieee11
-    that was ~10 s of a cold first use). Every case has the same argument types."""
-    from numba import typeof
+    ``run_segments``). Called through a pointer, each is compiled once and apart: called
+    directly, its code would be linked into every compiled caller and generated again there
+    (on ieee11 that was ~7 s of a cold first use), and the integrator could not be compiled
+    beside them (engine/precompile.py). Every case has the same argument types."""
     from numba.core.types.function_type import CompileResultWAP
-    tz, tF, tU, tN, tM, tL, tE = (typeof(a) for a in (z, FAM, UN, NET, MON, LU, EL))
-    key = (tz, tF, tU, tN, tM, tL, tE)
+    sigs = engine_signatures(z, FAM, UN, NET, MON, LU, EL)
+    key = tuple(sig for _, sig in sigs)
     if key not in _TABLES:
-        sigs = ((evaluate, types.none(tz, tz, types.int64, tF, tU, tN, tM, tz)),
-                (build_and_factor, types.boolean(types.float64, tz, tU, tN, tL, tE)),
-                (newton_solve, types.none(tz, tU, tL, tE, types.int64)))
         out = []
         for disp, sig in sigs:
-            disp.compile(sig)
+            # by the argument types, as a call from Python compiles it: numba's disk cache
+            # keys a compile for a full signature apart, and would compile it twice
+            disp.compile(sig.args)
             out.append(CompileResultWAP(disp.overloads[sig.args]))
         _TABLES[key] = tuple(out)
     return _TABLES[key]

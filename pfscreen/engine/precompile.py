@@ -2,13 +2,15 @@
 lacks are compiled by two child processes, which write them to the cache; the parent
 (System) meanwhile solves the power flow and builds its arrays, then loads them.
 
-On a cold cache a large case compiles for about a minute in one process (the engine's
-kernels ~14 s, each family 0.2-4 s); split over two processes it takes about half. The
-split is by *compile groups*: families whose kernels reach a common non-inlined compiled
-helper (e.g. the four subtransient machines, IEEET1 and the DC16 exciters) are compiled
-in the same child, since two processes must never compile (and write the cache index of)
-the same function at once. The engine is warmed by a two-bus GENCLS case (the engine's
-compiled functions are typed by the case's array types, not by its models).
+On a cold cache a large case compiles for about a minute in one process (the engine
+~20 s, each family 0.2-4 s); split over two processes it takes about half. The split is
+by *compile groups*: families whose kernels reach a common non-inlined compiled helper
+(e.g. the four subtransient machines, IEEET1 and the DC16 exciters) are compiled in the
+same child, since two processes must never compile (and write the cache index of) the
+same function at once. The engine comes in three such groups (the residual, the
+factorization and solve, the integrator: ``_engine_parts``), compiled for the argument
+types of a two-bus GENCLS case (the engine's compiled functions are typed by the case's
+array types, not by its models).
 
 "Cold" is read from numba's cache index files (``_cached``). A wrong guess only costs
 time: a kernel thought cached is compiled by the parent as before, one thought missing is
@@ -25,20 +27,22 @@ import time
 ENV = "PFSCREEN_PARALLEL_COMPILE"
 MIN_SPLIT_S = 4.0         # the lighter child's estimated work (CPU s) below which children do not pay:
                           # each costs ~1 s to start, the engine is no faster in one, and a cold
-                          # ieee11 (engine ~18 s, its families ~2 s) measured 2-3 s slower split
-ENGINE_S = 14.0           # the engine's compile time, CPU s, in the units of _cost (18 before the
-                          # integrator called the engine's kernels through pointers)
+                          # ieee11 (engine ~18 s then, in one part, its families ~2 s) measured
+                          # 2-3 s slower split
 _CHILD_TIMEOUT_S = 600.0
 
 _pending: list = []       # (Popen, lock fd) of running children
 
 
-def _engine_dispatchers():
+def _engine_parts() -> dict:
+    """The engine in three parts that share no compiled function (the integrator calls the
+    kernels through pointers, ``kernels.engine_table``), so that two children can compile
+    them side by side: name -> (entry points, their estimated compile time in CPU s, in
+    the units of ``_cost``)."""
     from pfscreen.engine import integrator, kernels
-    from pfscreen.network import sparse
-    # (integrator.advance and jump are inlined into run_segments: no cache entries of their own)
-    return [kernels.evaluate, kernels.build_and_factor, kernels.newton_solve, integrator.newton,
-            integrator.run_segments, sparse.factor, sparse.solve]
+    return {"engine.evaluate": ([kernels.evaluate], 5.0),
+            "engine.factor": ([kernels.build_and_factor, kernels.newton_solve], 7.0),
+            "engine.integrator": ([integrator.run_segments], 8.0)}
 
 
 def _cached(disp, sig=None) -> bool:
@@ -126,12 +130,14 @@ def _plan(case):
             continue
         by_kernel[id(fam.kernel)] = name
         items[name] = (_callees(fam.kernel), fam.kernel)
-    if not all(_cached(d) for d in _engine_dispatchers()):
-        warm = registry.family("GENCLS").kernel        # the warm-up case's model
-        items["engine"] = (set(_engine_dispatchers()) | _callees(warm), None)
+    parts = _engine_parts()
+    for name, (entries, _) in parts.items():
+        if not all(_cached(d) for d in entries):
+            # (the warm-up case's model is compiled under a lock of its own: _warm_system)
+            items[name] = (set().union(*(_callees(d) for d in entries)), None)
 
     def cost(names):
-        return (ENGINE_S if "engine" in names else 0.0) + \
+        return sum(parts[n][1] for n in names if n in parts) + \
             _cost([items[n][1] for n in names if items[n][1] is not None])
     if not items:
         return None
@@ -263,6 +269,42 @@ generators:
 """
 
 
+WARMUP_FAMILY = "GENCLS"     # the warm-up case's model
+
+
+def _warm_system():
+    """A System of the warm-up case (the engine's argument types are the same for every
+    case), without its equilibrium check (which would compile evaluate, another child's
+    part). Built under a lock: two children may both need it, and its model's kernel must
+    not be compiled by both at once."""
+    import fcntl
+    from pfscreen.engine.system import System
+    from pfscreen.io.cases import parse_case_text
+    fd = os.open(os.path.join(os.environ.get("NUMBA_CACHE_DIR") or ".", ".pfscreen-warmup.lock"),
+                 os.O_CREAT | os.O_RDWR | os.O_CLOEXEC, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        case = parse_case_text(_WARMUP_CASE)
+        s = System.__new__(System)
+        s.case = case
+        s._build(case, None, check=False)
+        return s
+    finally:
+        os.close(fd)
+
+
+def _compile_engine_part(name: str, system) -> None:
+    from pfscreen.engine.kernels import engine_signatures
+    from pfscreen.engine.simulation import run_segments_signature
+    entries = _engine_parts()[name][0]
+    s = system
+    for disp, sig in engine_signatures(s.z0, s.FAM, s.UN, s.NET, s.MON, s.LU, s.EL):
+        if disp in entries:
+            disp.compile(sig.args)        # as engine_table does (the cache's key)
+    if name == "engine.integrator":
+        entries[0].compile(run_segments_signature(s))
+
+
 def _child(work: list[str]) -> None:
     import warnings
     from numba.core.errors import NumbaExperimentalFeatureWarning
@@ -270,13 +312,14 @@ def _child(work: list[str]) -> None:
     from pfscreen.engine.system import _kernel
     from pfscreen.models import registry
     log = os.environ.get("PFSCREEN_PRECOMPILE_LOG")      # scripts/bench_kernels.py: CPU s per item
+    warm = None
     for name in work:
         t0 = time.process_time()
-        if name == "engine":
-            from pfscreen.io.cases import parse_case_text
-            from pfscreen.studies.simulate import Fault, Simulator
-            case = parse_case_text(_WARMUP_CASE)
-            Simulator(case).run(Fault(2, 0.01), t_end=case.fault_time + 0.03, keep=True)
+        if name.startswith("engine."):
+            warm = warm or _warm_system()
+            _compile_engine_part(name, warm)
+        elif name == WARMUP_FAMILY:
+            warm = warm or _warm_system()
         else:
             _kernel(registry.family(name))
         if log:

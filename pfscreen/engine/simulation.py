@@ -72,6 +72,53 @@ def prepare_topologies(system, events: list, t_end: float):
     return groups, topos, arrays, T
 
 
+class _Buffers:
+    """What run_segments records into: the points (grown when full), the statistics and
+    the modes around every point's UPDATEs (for the adjoint)."""
+
+    def __init__(self, system, t_end: float, o: Options, n_groups: int, states: bool):
+        nb, nx, ng = system.nb, system.nx, system.ng
+        self.rec_idx = np.concatenate([system.ang_idx, nx + np.arange(2 * nb)] + ([np.arange(nx)] if states else [])
+                                      ).astype(np.int64)
+        self.sig_rows = np.array([SIG[s] for s in REC_SIGNALS], np.int64)
+        cap = int(t_end / o.h * 1.1) + 64 + 2 * n_groups
+        self.rec_t = np.empty(cap)
+        self.rec_z = np.empty((cap, len(self.rec_idx)))
+        self.rec_s = np.empty((cap, len(self.sig_rows) * ng))
+        self.rec_seg = np.zeros(cap, np.int64)
+        self.stats = np.zeros(5, np.int64)            # steps, Newton iterations, Jacobians, rejections, mutes
+        self.zc_hits = np.zeros(system.zc_n, np.int64)   # steps ended at a located crossing, per switching function
+        self.midx = system.mode_index() if states else np.zeros(0, np.int64)
+        self.MR = (self.midx,) + tuple(np.zeros((cap if states else 0, len(self.midx))) for _ in range(3))
+
+    def grow(self):
+        self.rec_t = np.concatenate([self.rec_t, np.empty_like(self.rec_t)])
+        self.rec_z = np.concatenate([self.rec_z, np.empty_like(self.rec_z)])
+        self.rec_s = np.concatenate([self.rec_s, np.empty_like(self.rec_s)])
+        self.rec_seg = np.concatenate([self.rec_seg, np.zeros_like(self.rec_seg)])
+        self.MR = (self.midx,) + tuple(np.concatenate([a, np.zeros_like(a)]) for a in self.MR[1:])
+
+
+def _segments_args(system, z, t, seg, T, t_end, o: Options, B: _Buffers, nrec, ENG) -> tuple:
+    """run_segments' arguments, in its order."""
+    return (z, t, seg, *T, float(t_end), system.FAM, system.UN, system.NET, system.MON, system.LU, system.EL,
+            o.h, o.h_min, o.tol, o.max_iter, o.max_spread, B.rec_t, B.rec_z, B.rec_idx, B.rec_s, B.sig_rows,
+            B.rec_seg, nrec, B.stats, system.ang_idx, system.zc_n, B.zc_hits, system.zc_locate(o), B.MR, ENG)
+
+
+def run_segments_signature(system) -> tuple:
+    """The numba types of run_segments' arguments as ``integrate`` passes them (every case
+    has the same), the engine table's included without compiling its kernels: what
+    engine/precompile.py compiles in a child beside them."""
+    from numba import typeof
+    from pfscreen.engine.kernels import engine_table_type
+    o = Options()
+    _, _, _, T = prepare_topologies(system, [], 1.0)
+    args = _segments_args(system, system.z0.copy(), 0.0, 0, T, 1.0, o, _Buffers(system, 1.0, o, 0, False), 1, None)
+    eng = engine_table_type(system.z0, system.FAM, system.UN, system.NET, system.MON, system.LU, system.EL)
+    return tuple(typeof(a) for a in args[:-1]) + (eng,)
+
+
 def integrate(system, events: list, t_end: float, opts: Options | None = None, states: bool = False) -> Trajectory:
     """Integrate ``system`` from t = 0 to ``t_end`` through ``events`` (engine.events.Event),
     from its initial point and topology. ``states`` also records every device state
@@ -83,36 +130,18 @@ def integrate(system, events: list, t_end: float, opts: Options | None = None, s
     groups, topos, arrays, T = prepare_topologies(system, events, t_end)
     system.reset()
     z = system.z0.copy()
-    nb, nx, ng = system.nb, system.nx, system.ng
-    rec_idx = np.concatenate([system.ang_idx, nx + np.arange(2 * nb)] + ([np.arange(nx)] if states else [])
-                             ).astype(np.int64)
-    sig_rows = np.array([SIG[s] for s in REC_SIGNALS], np.int64)
-    cap = int(t_end / o.h * 1.1) + 64 + 2 * len(groups)
-    rec_t = np.empty(cap)
-    rec_z = np.empty((cap, len(rec_idx)))
-    rec_s = np.empty((cap, len(sig_rows) * ng))
-    rec_seg = np.zeros(cap, np.int64)
-    stats = np.zeros(5, np.int64)            # steps, Newton iterations, Jacobians, rejections, mutes
-    zc_hits = np.zeros(system.zc_n, np.int64)   # steps ended at a located crossing, per switching function
-    # the discrete modes around every point's UPDATEs, for the adjoint (it used to replay them)
-    midx = system.mode_index() if states else np.zeros(0, np.int64)
-    MR = (midx,) + tuple(np.zeros((cap if states else 0, len(midx))) for _ in range(3))
+    nb, ng = system.nb, system.ng
+    B = _Buffers(system, t_end, o, len(groups), states)
     evaluate(z, np.empty(system.N), UPDATE, system.FAM, system.UN, system.NET, system.MON, np.empty(system.zc_n))
-    _record(z, 0.0, rec_t, rec_z, rec_idx, rec_s, sig_rows, system.sig, 0)
+    _record(z, 0.0, B.rec_t, B.rec_z, B.rec_idx, B.rec_s, B.sig_rows, system.sig, 0)
     nrec, t, seg = 1, 0.0, 0
     ENG = system.ENG
     while True:
-        code, t, seg, nrec = run_segments(z, t, seg, *T, t_end, system.FAM, system.UN, system.NET, system.MON,
-                                          system.LU, system.EL, o.h, o.h_min, o.tol, o.max_iter, o.max_spread,
-                                          rec_t, rec_z, rec_idx, rec_s, sig_rows, rec_seg, nrec, stats,
-                                          system.ang_idx, system.zc_n, zc_hits, system.zc_locate(o), MR, ENG)
+        code, t, seg, nrec = run_segments(*_segments_args(system, z, t, seg, T, t_end, o, B, nrec, ENG))
         if code != 3:
             break
-        rec_t = np.concatenate([rec_t, np.empty_like(rec_t)])
-        rec_z = np.concatenate([rec_z, np.empty_like(rec_z)])
-        rec_s = np.concatenate([rec_s, np.empty_like(rec_s)])
-        rec_seg = np.concatenate([rec_seg, np.zeros_like(rec_seg)])
-        MR = (midx,) + tuple(np.concatenate([a, np.zeros_like(a)]) for a in MR[1:])
+        B.grow()
+    rec_t, rec_z, rec_s, rec_seg, stats, zc_hits, MR = B.rec_t, B.rec_z, B.rec_s, B.rec_seg, B.stats, B.zc_hits, B.MR
     status, message, t_unst = "ok", "", None
     if code == 1:
         status, t_unst = "unstable", t

@@ -125,7 +125,7 @@ class System:
             precompile.cancel()
             raise
 
-    def _build(self, case, pf):
+    def _build(self, case, pf, check: bool = True):
         self.pf = pf if pf is not None else _powerflow()(case)
         self.nb = len(case.buses)
         self.bidx = case.bus_index()
@@ -141,7 +141,8 @@ class System:
         self._topo_cache: dict = {}
         self._pack()
         self.reset()
-        self._check_equilibrium()
+        if check:       # (not for engine/precompile.py's type probe: it would compile evaluate)
+            self._check_equilibrium()
 
     # ------------------------------------------------------------------------------
     def _units(self, case: Case):
