@@ -77,7 +77,7 @@ def newton(zk, zn, fn, cc, F, R, zc, FAM, UN, NET, MON, LU, EL, tol, max_iter, h
     reused (it is refreshed when convergence is slow); every factorization records its cc
     in lu_cc[0]. ENG: the engine's kernels (``kernels.engine_table``). Returns
     (converged, a factorization is in LU/EL)."""
-    evaluate, build_and_factor, newton_solve = ENG
+    evaluate, build_and_factor, newton_solve = ENG[0][0], ENG[1][0], ENG[2][0]
     nb = NET[3].shape[0]
     N = zk.shape[0]
     nx = N - 2 * nb
@@ -194,7 +194,7 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
     3 record buffer full (call again to continue). MR = (mode positions, M, Prior, Mj):
     the modes after (M) and before (Prior) each point's last UPDATE, for the adjoint
     (engine/adjoint.py; no positions: nothing recorded)."""
-    evaluate = ENG[0]
+    evaluate = ENG[0][0]
     nb = NET[3].shape[0]
     N = z.shape[0]
     nx = N - 2 * nb
@@ -328,7 +328,7 @@ def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n, MR, k, ENG):
     """The algebraic jump after an event: modes re-decided (recorded as MR[3][k], the
     jump's modes), then g(x, y) = 0 (and the algebraic states) solved with the
     differential states held. True on success."""
-    evaluate = ENG[0]
+    evaluate = ENG[0][0]
     N = z.shape[0]
     nb = NET[3].shape[0]
     nx = N - 2 * nb

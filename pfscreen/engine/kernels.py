@@ -547,17 +547,26 @@ def engine_signatures(z, FAM, UN, NET, MON, LU, EL) -> tuple:
 
 def engine_table_type(*args):
     """The numba type of ``engine_table(*args)``, known without compiling the kernels."""
-    return types.Tuple(tuple(types.FunctionType(sig) for _, sig in engine_signatures(*args)))
+    return types.Tuple(tuple(types.ListType(types.FunctionType(sig)) for _, sig in engine_signatures(*args)))
+
+
+def _table_entry(f):
+    out = List()
+    out.append(f)
+    return out
 
 
 def engine_table(z, FAM, UN, NET, MON, LU, EL) -> tuple:
     """(evaluate, build_and_factor, newton_solve) as first-class functions (numba
-    ``FunctionType``) for these argument types, for the integrator (``integrator.newton``,
-    ``run_segments``). Called through a pointer, each is compiled once and apart: called
-    directly, its code would be linked into every compiled caller and generated again there
-    (on ieee11 that was ~7 s of a cold first use), and the integrator could not be compiled
-    beside them (engine/precompile.py). Every case has the same argument types."""
-    from numba.core.types.function_type import CompileResultWAP
+    ``FunctionType``), each in a one-item typed list, for the integrator
+    (``integrator.newton``, ``run_segments``). Called through a pointer, each is compiled
+    once and apart: called directly, its code would be linked into every compiled caller
+    and generated again there (on ieee11 that was ~7 s of a cold first use), and the
+    integrator could not be compiled beside them (engine/precompile.py). The lists are
+    filled by compiled code from the dispatchers, as the family kernels' list is
+    (system._kernel_list): the pointer then carries the native entry point (a pointer made
+    in Python calls through the C wrapper: 14 % slower runs on ACTIVSg2000). Every case has
+    the same argument types."""
     sigs = engine_signatures(z, FAM, UN, NET, MON, LU, EL)
     key = tuple(sig for _, sig in sigs)
     if key not in _TABLES:
@@ -566,7 +575,8 @@ def engine_table(z, FAM, UN, NET, MON, LU, EL) -> tuple:
             # by the argument types, as a call from Python compiles it: numba's disk cache
             # keys a compile for a full signature apart, and would compile it twice
             disp.compile(sig.args)
-            out.append(CompileResultWAP(disp.overloads[sig.args]))
+            ft = types.FunctionType(sig)
+            out.append(njit(types.ListType(ft)(ft), cache=True)(_table_entry)(disp))
         _TABLES[key] = tuple(out)
     return _TABLES[key]
 
