@@ -159,6 +159,14 @@ def main() -> int:
             s += a.step
         return last, None, None
 
+    def progress(rec):
+        log(f"  iteration {rec['iteration']}: P_sys = {rec['p_sys']:.4g}, {len(rec['active'])} active, "
+            f"{rec['simulations']} simulations, |λ|max = {np.max(np.abs(rec['lam'])):.3g}")
+
+    def event(ev):
+        log(f"  {ev.get('event')}: " + ", ".join(f"{k} = {v}" for k, v in ev.items()
+                                                  if k != "event" and not isinstance(v, (list, np.ndarray))))
+
     lam0 = np.zeros(n_gains)
     t0 = time.perf_counter()
     held0, stressed, r_st = grow(lam0, 1.0 + a.step)
@@ -174,7 +182,8 @@ def main() -> int:
     cst = case.scaled(stressed)
     t0 = time.perf_counter()
     with open_executor(cst, opts, None, a.jobs, None) as pool:
-        res = optimize(cst, cs, pool=pool, opts=OptimizeOptions(max_simulations=a.max_simulations))
+        res = optimize(cst, cs, pool=pool, opts=OptimizeOptions(max_simulations=a.max_simulations),
+                       on_iteration=progress, on_event=event)
     sims += res.simulations
     out.update(optimize_s=time.perf_counter() - t0, optimize_simulations=res.simulations,
                optimize_adjoint_runs=res.adjoint_runs, optimize_iterations=res.iterations,
@@ -199,7 +208,8 @@ def main() -> int:
         cv = case.scaled(viol)
         t1 = time.perf_counter()
         with open_executor(cv, opts, None, a.jobs, None) as pool:
-            res = optimize(cv, cs, gains=lam, pool=pool, opts=OptimizeOptions(max_simulations=a.max_simulations))
+            res = optimize(cv, cs, gains=lam, pool=pool, opts=OptimizeOptions(max_simulations=a.max_simulations),
+                           on_iteration=progress, on_event=event)
         sims += res.simulations
         reopt.append({"scale": viol, "p_sys_before": rv.p_sys, "p_sys_after": res.p_sys, "converged": res.converged,
                       "simulations": res.simulations, "wall_s": time.perf_counter() - t1})
