@@ -139,6 +139,7 @@ class System:
         self._pattern()
         self._initialize()
         self._topo_cache: dict = {}
+        self._eng = None
         self._pack()
         self.reset()
         if check:       # (not for engine/precompile.py's type probe: it would compile evaluate)
@@ -580,9 +581,11 @@ class System:
     @property
     def ENG(self) -> tuple:
         """The engine's kernels as first-class functions, for the integrator
-        (``kernels.engine_table``)."""
-        from pfscreen.engine.kernels import engine_table
-        return engine_table(self.z0, self.FAM, self.UN, self.NET, self.MON, self.LU, self.EL)
+        (``kernels.engine_table``; looked up once: typing the argument tuples costs ~2 ms)."""
+        if self._eng is None:
+            from pfscreen.engine.kernels import engine_table
+            self._eng = engine_table(self.z0, self.FAM, self.UN, self.NET, self.MON, self.LU, self.EL)
+        return self._eng
 
     def mode_index(self) -> np.ndarray:
         """Positions of every family's discrete modes in the flat family buffer FAM[2]."""
