@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -27,9 +28,17 @@ def run(*args, timeout=300, **kw) -> subprocess.CompletedProcess:
     return subprocess.run(command(*args), capture_output=True, text=True, timeout=timeout, env=env(), **kw)
 
 
+def _foreground():
+    # a job started in the background by a non-interactive shell (nohup ... &) inherits
+    # SIGINT ignored, and pfscreen keeps it so (cli/common.py): the interrupt tests want
+    # the process as a terminal starts it, whatever started pytest
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def popen(*args, **kw) -> subprocess.Popen:
     kw.setdefault("stdout", subprocess.PIPE)
     kw.setdefault("stderr", subprocess.PIPE)
+    kw.setdefault("preexec_fn", _foreground)
     return subprocess.Popen(command(*args), env=env(), text=True, **kw)
 
 
