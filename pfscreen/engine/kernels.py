@@ -53,12 +53,17 @@ _FT = types.FunctionType(KERNEL_SIG)
 _LT = types.ListType(_FT)
 
 
-@njit(_LT(_FT), cache=True)
-def kernel_list_new(f):
-    """A typed list holding the family kernel f (see system._kernel_list)."""
-    out = List.empty_list(_FT)
+def _one_item_list(f):
+    """A typed list holding the first-class function f: filled by compiled code, the
+    pointer carries the native entry point (made in Python, it would call through the C
+    wrapper)."""
+    out = List()
     out.append(f)
     return out
+
+
+# a typed list holding the family kernel f (see system._kernel_list)
+kernel_list_new = njit(_LT(_FT), cache=True)(_one_item_list)
 
 
 @njit(types.void(_LT, _FT), cache=True)
@@ -550,12 +555,6 @@ def engine_table_type(*args):
     return types.Tuple(tuple(types.ListType(types.FunctionType(sig)) for _, sig in engine_signatures(*args)))
 
 
-def _table_entry(f):
-    out = List()
-    out.append(f)
-    return out
-
-
 def engine_table(z, FAM, UN, NET, MON, LU, EL) -> tuple:
     """(evaluate, build_and_factor, newton_solve) as first-class functions (numba
     ``FunctionType``), each in a one-item typed list, for the integrator
@@ -576,7 +575,7 @@ def engine_table(z, FAM, UN, NET, MON, LU, EL) -> tuple:
             # keys a compile for a full signature apart, and would compile it twice
             disp.compile(sig.args)
             ft = types.FunctionType(sig)
-            out.append(njit(types.ListType(ft)(ft), cache=True)(_table_entry)(disp))
+            out.append(njit(types.ListType(ft)(ft), cache=True)(_one_item_list)(disp))
         _TABLES[key] = tuple(out)
     return _TABLES[key]
 
