@@ -147,6 +147,37 @@ def test_recorded_modes_are_the_replayed_ones(sim11, bus, duration, events, held
     np.testing.assert_array_equal(g_rec, g_rep)
 
 
+def test_forward_records_why_each_step_is_short(sim11):
+    """Trajectory.steps: every step's candidate size follows the integrator's rules, a
+    located step ends where the recorded switching values put the crossing
+    (h = a/(a - b) h_trial), and every other step is its candidate halved 0 or more
+    times: what the adjoint's step grid is built from (no re-solving, no guessing)."""
+    from pfscreen.engine.integrator import GROWTH
+    f = Fault(bus=7, duration=0.15)
+    r = sim11.run(f, gains=LAM11, keep=False, states=True)
+    tr, h_nom = r.trajectory, sim11.options.h
+    H, t, sg = tr.steps, tr.t, tr.segment
+    assert H.shape == (len(t), 5)
+    located = 0
+    for k in range(1, len(t)):
+        if sg[k] != sg[k - 1]:
+            np.testing.assert_array_equal(H[k], 0.0)         # the point after an event: no step
+            continue
+        hk, (hc, ht, q, a, b) = t[k] - t[k - 1], H[k]
+        assert hc <= h_nom * (1 + 1e-12)
+        if k >= 2 and sg[k - 2] == sg[k] and t[k - 1] - t[k - 2] < h_nom / GROWTH:
+            assert hc <= GROWTH * (t[k - 1] - t[k - 2]) * (1 + 1e-9)
+        if q >= 0:
+            located += 1
+            assert a * b < 0 and ht <= hc * (1 + 1e-12)
+            assert abs(a / (a - b) * ht - hk) <= 1e-9 * hk
+        else:
+            assert ht == 0.0
+            r_ = hk / hc
+            assert abs(r_ - 2.0 ** round(np.log2(r_))) <= 1e-9 * r_ and r_ <= 1 + 1e-9
+    assert located == r.stats["located"] == 4
+
+
 def test_deterministic(sim11):
     f = Fault(bus=8, duration=0.12)
     a = penalty_gradient(sim11, f, gains=LAM11)
@@ -264,6 +295,36 @@ def test_adjoint_matches_central_differences_wecc240(wecc, bus, duration, x, cro
         e[i] = 1e-3
         fd = (sim.run(f, gains=lam + e, keep=False).metric.metric
               - sim.run(f, gains=lam - e, keep=False).metric.metric) / 2e-3
+        assert abs(fd - g.d_metric[i]) <= 1e-5 * abs(fd)
+
+
+# An N-1 line contingency of wecc240 (a bolted fault at 6103 cleared after 5 cycles by
+# opening 6103-6501_2), λ = 0: 15 located crossings, the gate-velocity clips of the HYGOVs
+# at 6533_H and 6132_H and the SEXS field limits at 6132 (some located twice in a row: the
+# first location lands short of a curved crossing). Rebuilding the step grid by
+# re-solving the trial steps left 3 of the 15 unexplained; the grid is now read from the
+# forward run's record (Trajectory.steps). Tolerance 1e-5 relative on the two largest
+# components (h = 1e-3); achieved 3.2e-7 and 1.8e-7.
+def test_adjoint_on_a_wecc240_line_contingency(wecc):
+    from pfscreen.io.contingencies import parse_contingencies
+    from pfscreen.io.yamlio import read_yaml
+    from pfscreen.studies.criteria import Criteria
+    from pfscreen.studies.nminus1 import generate, to_yaml
+    case = default_feedback(wecc).with_init_limits("extend")
+    n1 = parse_contingencies(read_yaml("n1.yaml", to_yaml(generate(case, "lines", kv_min=231.0), Criteria())))
+    ev = next(c for c in n1.items if c.name == "6103-6501_2@6103").sequence(case)
+    sim = Simulator(case, TIGHT)
+    n = len(sim.gain_names)
+    lam = np.zeros(n)
+    g = penalty_gradient(sim, events=ev, gains=lam)
+    assert g.status == "ok"
+    assert g.stats["located_steps"] == 15 and g.stats["unexplained_steps"] == 0
+    for i in np.argsort(-np.abs(g.d_metric))[:2]:
+        e = np.zeros(n)
+        e[i] = 1e-3
+        rp, rm = sim.run(events=ev, gains=lam + e, keep=False), sim.run(events=ev, gains=lam - e, keep=False)
+        assert rp.stats["located"] == rm.stats["located"] == 15
+        fd = (rp.metric.metric - rm.metric.metric) / 2e-3
         assert abs(fd - g.d_metric[i]) <= 1e-5 * abs(fd)
 
 

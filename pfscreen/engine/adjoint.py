@@ -29,9 +29,10 @@ elimination of ``kernels.build_and_factor``), Aᵀ [a; b] = [p; q] is solved by
 Sᵀ b = q - Bᵀ p (the transposed block LU, ``network/sparse.solve_transposed``) and
 a = A_xx⁻ᵀ (p - Cᵀ b).
 
-The step grid moves with λ too, and is differentiated (``_grid``): a step shortened to
-end on a located crossing has h = θ h_trial with θ = a/(a - b), the switching function at
-z_{k-1} and at the end of the (re-solved) trial step, so its adjoint adds ∂J/∂θ·∇a at
+The step grid moves with λ too, and is differentiated (``_grid``, from the forward run's
+record of why each step has its size, ``Trajectory.steps``): a step shortened to end on a
+located crossing has h = θ h_trial with θ = a/(a - b), the switching function at z_{k-1}
+and at the end of the trial step (re-solved here for its gradient), so its adjoint adds ∂J/∂θ·∇a at
 z_{k-1} and a transposed solve for the trial step; the steps after it grow as GROWTH h_{k-1},
 a step ending on an event or t_end takes the rest of the segment, and the metric's
 quadrature weights move with the sample instants (∂J/∂t_k). The modes (limiter locks,
@@ -582,9 +583,10 @@ def backward(Z, tt, seg, k_stop, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_
             htb = hb
             if li >= 0:
                 # h_k = θ h_trial, θ = a / (a - b): a at z_{k-1}, b at the trial step's end
+                # (th = h_k/h_trial is θ times the halvings after the location, if any)
                 th, ht, a, bz = L_th[li], L_ht[li], L_a[li], L_b[li]
                 htb = th * hb
-                thb = ht * hb
+                thb = ht * hb * th * (a - bz) / a
                 ab = -thb * bz / (a - bz) ** 2
                 bb = thb * a / (a - bz) ** 2
                 for i in range(N):
@@ -706,22 +708,31 @@ def _zc_gradient(system, z, q, scratch, delta=1e-6):
     return g, gl
 
 
-GRID_TOL = 1e-9     # relative: a step of the candidate size to this is not shortened
-LOC_TOL = 1e-4      # relative: a located step reproduced to this is explained (the integrator
-                    # interpolates with zc at Newton's last-but-one iterate: with tol 1e-8 a
-                    # crossing near the step's end, θ ≈ 0.99, came out 2e-6 off on ieee11)
+GRID_TOL = 1e-9     # relative: step sizes equal to this are the same size
+
+
+def _pow2(r: float) -> float | None:
+    """r if it is a power of two (2^-j, j ≥ 0: halvings) to GRID_TOL, else None."""
+    if not r > 0.0:
+        return None
+    p = 2.0 ** round(np.log2(r))
+    return p if p <= 1.0 and abs(r - p) <= GRID_TOL * p else None
 
 
 def _grid(system, traj, Z, opts, M, midx):
-    """How each accepted step's size came about (the integrator's rules, ``advance``):
-    the nominal step, GROWTH times the previous one after a shortened step, the rest of the
-    segment (a step ending on an event or t_end), halvings after a failed Newton, a
-    located crossing (h = θ h_trial with θ = a/(a-b) by linear interpolation of the
-    switching function between z_{k-1} and the trial step's end). The trial steps are
-    re-solved here. Returns the arrays ``backward`` takes and the number of steps whose
-    size could not be explained (their size is then held fixed)."""
-    from pfscreen.engine.integrator import newton
+    """How each accepted step's size came about, from the forward run's record of it
+    (``Trajectory.steps``, ``integrator.advance``): the candidate size (the nominal step,
+    GROWTH times the previous one after a shortened step, or the rest of the segment: a step
+    ending on an event or t_end), then halvings after a failed Newton, and a located
+    crossing: h_k = θ h_trial, θ = a/(a - b) by linear interpolation of switching function
+    q between z_{k-1} (a) and the trial step's end (b), possibly halved again after. The
+    trial step is re-solved here for the gradient of b (its end agrees with the forward's
+    within the Newton tolerance). Returns the arrays ``backward`` takes and the number of
+    steps whose size could not be explained (their size is then held fixed: a record that
+    contradicts the rules, or a trial step that does not converge when re-solved)."""
+    from pfscreen.engine.integrator import newton, predict
     t, sg = np.asarray(traj.t), np.asarray(traj.segment)
+    H = traj.steps
     K = len(t) - 1
     N, nx = system.N, system.nx
     h_nom = opts.h
@@ -734,10 +745,10 @@ def _grid(system, traj, Z, opts, M, midx):
     _, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, _, _ = traj.topology
     cur = -1
     F, R = np.empty(N), np.empty(N)
-    zc0, zc1 = np.empty(max(1, system.zc_n)), np.empty(max(1, system.zc_n))
+    zc0 = np.empty(max(1, system.zc_n))
     nstat = np.zeros(5, np.int64)
     UN, NET, MON, FAM = system.UN, system.NET, system.MON, system.FAM
-    located = system.zc_locate(opts)
+    scratch = (np.empty(N), np.empty(max(1, system.zc_n)))
     h_prev = None
     for k in range(1, K + 1):
         if sg[k] != sg[k - 1]:
@@ -754,58 +765,63 @@ def _grid(system, traj, Z, opts, M, midx):
             hc, dep = t_stop - t[k - 1], 2
         h_prev = hk
         hdep[k] = dep
-        if abs(hk - hc) <= GRID_TOL * hc:
+        h_cand, ht, q = H[k, 0], H[k, 1], int(H[k, 2])
+        if abs(h_cand - hc) > GRID_TOL * hc:
+            unexplained += 1             # the rules above and the forward's disagree
+            hdep[k] = 3
             continue
-        # shortened: re-solve the trial step(s) from z_{k-1} with its modes
-        if int(sg[k]) != cur:
-            _load_topology(int(sg[k]), T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, UN, NET, MON)
-            cur = int(sg[k])
-        zn = Z[k - 1].copy()
-        _set_modes(FAM[2], midx, M[k - 1])          # the step's modes, as the forward run had them
-        evaluate(zn, F, np.int64(0), FAM, UN, NET, MON, zc0)
-        fn = F[:nx].copy()
-        a_all = zc0.copy()
-        ht, fac, found = hc, 1.0, False
-        while ht >= opts.h_min and not found:
-            zk = Z[k - 1].copy()          # the integrator's predictor differs: same solution within tol
-            ok, _ = newton(zk, zn, fn, 0.5 * ht, F, R, zc1, FAM, UN, NET, MON, system.LU, system.EL, opts.tol,
-                           opts.max_iter, np.False_, np.zeros(1), nstat, system.ENG)
+        if q < 0:
+            fac = _pow2(hk / hc)
+            if fac is None:
+                unexplained += 1
+                hdep[k] = 3
+            else:
+                hfac[k] = fac
+            continue
+        fac = _pow2(ht / hc)
+        a, b = H[k, 3], H[k, 4]
+        zk = Z[k - 1].copy()
+        ok = fac is not None and _pow2(hk / (a / (a - b) * ht)) is not None
+        if ok:
+            # the trial step, re-solved from the forward's predictor with the step's modes
+            # (the forward's matrix may have been older: the same solution within the Newton
+            # tolerance)
+            if int(sg[k]) != cur:
+                _load_topology(int(sg[k]), T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, UN, NET,
+                               MON)
+                cur = int(sg[k])
+            zn = Z[k - 1].copy()
+            _set_modes(FAM[2], midx, M[k - 1])
+            evaluate(zn, F, np.int64(0), FAM, UN, NET, MON, zc0)
+            fn = F[:nx].copy()
+            n_prev = 2 if k >= 3 and sg[k - 3] == sg[k] else (1 if k >= 2 and sg[k - 2] == sg[k] else 0)
+            predict(zk, zn, Z[k - 2] if n_prev else zn, Z[k - 3] if n_prev == 2 else zn, n_prev,
+                    t[k - 1] - t[k - 2] if n_prev else 0.0, t[k - 2] - t[k - 3] if n_prev == 2 else 0.0, ht)
+            ok, _ = newton(zk, zn, fn, 0.5 * ht, F, R, scratch[1], FAM, UN, NET, MON, system.LU, system.EL,
+                           opts.tol, opts.max_iter, np.False_, np.zeros(1), nstat, system.ENG)
             if not ok:
-                ht, fac = 0.5 * ht, 0.5 * fac
-                continue
-            if abs(hk - ht) <= GRID_TOL * ht:
-                found = True              # halvings only
-                break
-            # the crossing that puts the step's end at hk
-            a, b = a_all[:system.zc_n], zc1[:system.zc_n].copy()
-            sc = (((a > 0) & (b < 0)) | ((a < 0) & (b > 0))) & located
-            best, err = -1, np.inf
-            for q in np.flatnonzero(sc):
-                e = abs(a[q] / (a[q] - b[q]) * ht - hk)
-                if e < err:
-                    best, err = int(q), e
-            if best < 0 or err > LOC_TOL * ht:
-                break
-            found = True
-            # the trial end as Newton left it (F, zc from the iterate before the last update):
-            # re-evaluate at the converged point for the gradient of b
-            scratch = (np.empty(N), np.empty(max(1, system.zc_n)))
-            ga, gla = _zc_gradient(system, Z[k - 1].copy(), best, scratch)
-            gb, glb = _zc_gradient(system, zk.copy(), best, scratch)
-            evaluate(zk.copy(), F, np.int64(0), FAM, UN, NET, MON, zc1)
-            bq = zc1[best]
-            aq = a[best]
-            # the located step itself, as Newton left it (UPDATE then clips what reached a limit)
-            zl = Z[k].copy()
-            okl, _ = newton(zl, zn, fn, 0.5 * hk, F, R, zc1, FAM, UN, NET, MON, system.LU, system.EL, opts.tol,
-                            opts.max_iter, np.False_, np.zeros(1), nstat, system.ENG)
-            loc[k] = len(rows)
-            rows.append((hk / ht, ht, aq, bq, ga, gla, zk.copy(), gb, glb, zl if okl else Z[k].copy()))
-        if not found:
+                # the chord iteration on the predictor's matrix can stall where a kink lies
+                # between the predictor and the solution (the forward's matrix was another):
+                # full Newton, one refactorized iteration per call, from z_{k-1}
+                zk[:] = zn
+                for _ in range(4 * opts.max_iter):
+                    ok, _ = newton(zk, zn, fn, 0.5 * ht, F, R, scratch[1], FAM, UN, NET, MON, system.LU,
+                                   system.EL, opts.tol, 1, np.False_, np.zeros(1), nstat, system.ENG)
+                    if ok or not np.all(np.isfinite(zk)):
+                        break
+        if not ok:
             unexplained += 1
             hdep[k] = 3
             continue
         hfac[k] = fac
+        ga, gla = _zc_gradient(system, Z[k - 1].copy(), q, scratch)
+        gb, glb = _zc_gradient(system, zk.copy(), q, scratch)
+        # the located step itself, as Newton left it (UPDATE then clips what reached a limit)
+        zl = Z[k].copy()
+        okl, _ = newton(zl, zn, fn, 0.5 * hk, F, R, scratch[1], FAM, UN, NET, MON, system.LU, system.EL, opts.tol,
+                        opts.max_iter, np.False_, np.zeros(1), nstat, system.ENG)
+        loc[k] = len(rows)
+        rows.append((hk / ht, ht, a, b, ga, gla, zk.copy(), gb, glb, zl if okl else Z[k].copy()))
     nl, nm = len(rows), len(system.m_lam)
 
     def col(j, width):

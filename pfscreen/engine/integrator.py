@@ -70,6 +70,29 @@ def _copy(dst, src):
         dst[i] = src[i]
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def predict(zk, zn, zprev, zprev2, n_prev, hprev, hprev2, h):
+    """zk = the predictor of a step h (s) from zn: the polynomial through the last (up to)
+    three points of the segment (zn, zprev hprev before it, zprev2 hprev2 before that;
+    n_prev of them behind zn) evaluated at +h. (Loops, not array expressions: those compile
+    to seconds of broadcasting code.)"""
+    N = zk.shape[0]
+    if n_prev >= 2:
+        # Lagrange weights for nodes 0 (zn), -hprev, -(hprev + hprev2) at +h
+        a1, a2 = hprev, hprev + hprev2
+        w0 = (h + a1) * (h + a2) / (a1 * a2)
+        w1 = -h * (h + a2) / (a1 * (a2 - a1))
+        w2 = h * (h + a1) / (a2 * (a2 - a1))
+        for k in range(N):
+            zk[k] = w0 * zn[k] + w1 * zprev[k] + w2 * zprev2[k]
+    elif n_prev == 1:
+        r = h / hprev
+        for k in range(N):
+            zk[k] = zn[k] + (zn[k] - zprev[k]) * r
+    else:
+        _copy(zk, zn)
+
+
 @njit(cache=True, error_model="numpy")
 def newton(zk, zn, fn, cc, F, R, zc, FAM, UN, NET, MON, LU, EL, tol, max_iter, have_lu, lu_cc, stats, ENG):
     """Newton iteration for one step (cc = h/2) or an algebraic jump (cc = 0) from the
@@ -191,9 +214,12 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
             MR, ENG):
     """Trapezoidal steps from t to t_stop, recording every accepted point. Returns
     (status, t, nrec): 0 reached t_stop, 1 loss of synchronism, 2 Newton failed,
-    3 record buffer full (call again to continue). MR = (mode positions, M, Prior, Mj):
-    the modes after (M) and before (Prior) each point's last UPDATE, for the adjoint
-    (engine/adjoint.py; no positions: nothing recorded)."""
+    3 record buffer full (call again to continue). MR = (mode positions, M, Prior, Mj,
+    steps): the modes after (M) and before (Prior) each point's last UPDATE, and how each
+    point's step got its size (steps[k] = candidate size h_c (s), the trial size h_t (s)
+    whose switching function q crossed, q, and q's values a at the step's start and b at
+    the trial end, so h_k = a/(a - b) h_t; h_t = 0, q = -1 when no crossing shortened it),
+    for the adjoint (engine/adjoint.py; no rows: nothing recorded)."""
     evaluate = ENG[0][0]
     nb = NET[3].shape[0]
     N = z.shape[0]
@@ -212,7 +238,7 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
     zc_mute = np.zeros(zc_n, np.int64)
     sig = UN[7]
     f_upd = np.int64(UPDATE)
-    fb, midx = FAM[2], MR[0]
+    fb, midx, steps = FAM[2], MR[0], MR[4]
     _snap(fb, midx, MR[2], nrec - 1)         # the segment's first UPDATE, at the last recorded point
     evaluate(z, F, f_upd, FAM, UN, NET, MON, zc0)
     _snap(fb, midx, MR[1], nrec - 1)
@@ -227,27 +253,13 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
         h_try, target = h, -1.0
         if t + h_try > t_stop - 1e-9 * h_nom:
             h_try, target = t_stop - t, t_stop
+        h_cand, h_loc, q_loc, a_loc, b_loc = h_try, 0.0, -1, 0.0, 0.0
         for k in range(nx):
             fn[k] = F[k]
         _copy(zn, z)
         located = False
         while True:
-            # predictor: the polynomial through the last (up to) three points, evaluated at t + h
-            # (loops, not array expressions: those compile to seconds of broadcasting code)
-            if n_prev >= 2:
-                # Lagrange weights for nodes 0 (zn), -hprev, -(hprev + hprev2) at +h_try
-                a1, a2 = hprev, hprev + hprev2
-                w0 = (h_try + a1) * (h_try + a2) / (a1 * a2)
-                w1 = -h_try * (h_try + a2) / (a1 * (a2 - a1))
-                w2 = h_try * (h_try + a1) / (a2 * (a2 - a1))
-                for k in range(N):
-                    zk[k] = w0 * zn[k] + w1 * zprev[k] + w2 * zprev2[k]
-            elif n_prev == 1:
-                r = h_try / hprev
-                for k in range(N):
-                    zk[k] = zn[k] + (zn[k] - zprev[k]) * r
-            else:
-                _copy(zk, zn)
+            predict(zk, zn, zprev, zprev2, n_prev, hprev, hprev2, h_try)
             if not (0.7 * lu_cc[0] < 0.5 * h_try < 1.4 * lu_cc[0]):
                 have_lu = no_lu        # a matrix made for a step this different would converge slowly
             stale = have_lu
@@ -282,6 +294,7 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
                     else:
                         zc_streak[q_hit] = 0
                     zc_last[q_hit] = stats[0]
+                    h_loc, q_loc, a_loc, b_loc = h_try, q_hit, zc0[q_hit], zc1[q_hit]
                     h_try *= theta
                     target = -1.0
                     located = True
@@ -317,6 +330,9 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
         evaluate(z, F, f_upd, FAM, UN, NET, MON, zc0)
         _snap(fb, midx, MR[1], nrec)
         _record(z, t, rec_t, rec_z, rec_idx, rec_s, sig_rows, sig, nrec)
+        if steps.shape[0] > 0:
+            steps[nrec, 0], steps[nrec, 1], steps[nrec, 2] = h_cand, h_loc, q_loc
+            steps[nrec, 3], steps[nrec, 4] = a_loc, b_loc
         nrec += 1
         if _spread_exceeded(z, ang_idx, island, n_island, max_spread):
             return 1, t, nrec

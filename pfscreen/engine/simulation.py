@@ -41,6 +41,9 @@ class Trajectory:
     modes: tuple | None = None                      # with states=True: (M, Prior, Mj), time × discrete mode, the
                                                     #  modes after and before each point's last UPDATE and those of
                                                     #  the jump at a post-event point (engine/adjoint.py)
+    steps: np.ndarray | None = None                 # with states=True: time × 5, how each point's step got its
+                                                    #  size (h candidate, h trial, crossing, a, b: see
+                                                    #  integrator.advance)
 
 
 def _hold_tripped(sigs: dict, alive: np.ndarray) -> None:
@@ -89,7 +92,8 @@ class _Buffers:
         self.stats = np.zeros(5, np.int64)            # steps, Newton iterations, Jacobians, rejections, mutes
         self.zc_hits = np.zeros(system.zc_n, np.int64)   # steps ended at a located crossing, per switching function
         self.midx = system.mode_index() if states else np.zeros(0, np.int64)
-        self.MR = (self.midx,) + tuple(np.zeros((cap if states else 0, len(self.midx))) for _ in range(3))
+        self.MR = ((self.midx,) + tuple(np.zeros((cap if states else 0, len(self.midx))) for _ in range(3))
+                   + (np.zeros((cap if states else 0, 5)),))
 
     def grow(self):
         self.rec_t = np.concatenate([self.rec_t, np.empty_like(self.rec_t)])
@@ -175,4 +179,5 @@ def integrate(system, events: list, t_end: float, opts: Options | None = None, s
                       rec_z[:n, ng + 2 * nb:].copy() if states else None,
                       np.array([a.unit_island for a in arrays])[sg], sg.copy(),
                       [dict(a.override) for a in arrays[:seg + 1]], T,
-                      tuple(a[:n].copy() for a in MR[1:]) if states else None)
+                      tuple(a[:n].copy() for a in MR[1:4]) if states else None,
+                      MR[4][:n].copy() if states else None)
