@@ -84,7 +84,11 @@ class _Buffers:
         self.rec_idx = np.concatenate([system.ang_idx, nx + np.arange(2 * nb)] + ([np.arange(nx)] if states else [])
                                       ).astype(np.int64)
         self.sig_rows = np.array([SIG[s] for s in REC_SIGNALS], np.int64)
-        cap = int(t_end / o.h * 1.1) + 64 + 2 * n_groups
+        # located crossings and growth after them add steps: ACTIVSg2000's line faults take
+        # 1.3x (kinks stepped) to 2.2x (located) the nominal count. Growing copies every
+        # buffer and restarts the run, while rows never written cost no memory (pages are
+        # touched on write), so the first guess is generous
+        cap = int(t_end / o.h * 2.5) + 64 + 2 * n_groups
         self.rec_t = np.empty(cap)
         self.rec_z = np.empty((cap, len(self.rec_idx)))
         self.rec_s = np.empty((cap, len(self.sig_rows) * ng))
