@@ -423,8 +423,11 @@ def subtransient_kernel(flags, p, x, u, f, y, Jx, Ju, Yx, Yu, rows, salient, sat
     C_, W_ = np.zeros(NC), np.zeros((12, NP))
     C, W = noref(C_), noref(W_)          # models/scratch.py
     cols = COLS_SALIENT if salient else COLS_ROUND
-    # the switches as typed values, not literals: literal arguments would make numba
-    # compile subtransient (1.5 s) once per family; typed, the four families share one
+    # The families call this with literal switches, so numba compiles it, with the inlined
+    # subtransient core, once per family (GENROU 4.8 s, GENSAL 4.7 s CPU on a cold cache),
+    # and LLVM folds the switches and the constant column arrays into each. Passing them
+    # as an array shares one compile (GENSAL 0.2 s after GENROU) but made ACTIVSg2000
+    # line-fault runs 13-24 % slower (three contingencies, alternating runs): kept per family.
     sal, kind, arg, ps = bool(salient), int(sat_kind), int(sat_arg), bool(per_speed)
     for k in range(x.shape[1]):
         for j in range(NC):
