@@ -150,20 +150,21 @@ def test_recorded_modes_are_the_replayed_ones(sim11, bus, duration, events, held
 def test_forward_records_why_each_step_is_short(sim11):
     """Trajectory.steps: every step's candidate size follows the integrator's rules, a
     located step ends where the recorded switching values put the crossing
-    (h = a/(a - b) h_trial), and every other step is its candidate halved 0 or more
-    times: what the adjoint's step grid is built from (no re-solving, no guessing)."""
+    (h = a/(a - b) h_trial), every other step is its candidate halved 0 or more times,
+    and the steps where UPDATE clipped a state are flagged: what the adjoint's step grid
+    is built from (no re-solving, no guessing)."""
     from pfscreen.engine.integrator import GROWTH
     f = Fault(bus=7, duration=0.15)
     r = sim11.run(f, gains=LAM11, keep=False, states=True)
     tr, h_nom = r.trajectory, sim11.options.h
     H, t, sg = tr.steps, tr.t, tr.segment
-    assert H.shape == (len(t), 5)
+    assert H.shape == (len(t), 6)
     located = 0
     for k in range(1, len(t)):
         if sg[k] != sg[k - 1]:
             np.testing.assert_array_equal(H[k], 0.0)         # the point after an event: no step
             continue
-        hk, (hc, ht, q, a, b) = t[k] - t[k - 1], H[k]
+        hk, (hc, ht, q, a, b, moved) = t[k] - t[k - 1], H[k]
         assert hc <= h_nom * (1 + 1e-12)
         if k >= 2 and sg[k - 2] == sg[k] and t[k - 1] - t[k - 2] < h_nom / GROWTH:
             assert hc <= GROWTH * (t[k - 1] - t[k - 2]) * (1 + 1e-9)
@@ -176,6 +177,8 @@ def test_forward_records_why_each_step_is_short(sim11):
             r_ = hk / hc
             assert abs(r_ - 2.0 ** round(np.log2(r_))) <= 1e-9 * r_ and r_ <= 1 + 1e-9
     assert located == r.stats["located"] == 4
+    # G2's exciter VR held at VRMAX: UPDATE puts it back onto the limit at some step ends
+    assert set(np.unique(H[:, 5])) == {0.0, 1.0}
 
 
 def test_deterministic(sim11):

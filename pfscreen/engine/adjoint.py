@@ -816,12 +816,16 @@ def _grid(system, traj, Z, opts, M, midx):
         hfac[k] = fac
         ga, gla = _zc_gradient(system, Z[k - 1].copy(), q, scratch)
         gb, glb = _zc_gradient(system, zk.copy(), q, scratch)
-        # the located step itself, as Newton left it (UPDATE then clips what reached a limit)
+        # the located step itself, as Newton left it: the recorded point, unless UPDATE then
+        # clipped a state that reached a limit (re-solved from it)
         zl = Z[k].copy()
-        okl, _ = newton(zl, zn, fn, 0.5 * hk, F, R, scratch[1], FAM, UN, NET, MON, system.LU, system.EL, opts.tol,
-                        opts.max_iter, np.False_, np.zeros(1), nstat, system.ENG)
+        if H[k, 5] != 0.0:
+            okl, _ = newton(zl, zn, fn, 0.5 * hk, F, R, scratch[1], FAM, UN, NET, MON, system.LU, system.EL,
+                            opts.tol, opts.max_iter, np.False_, np.zeros(1), nstat, system.ENG)
+            if not okl:
+                zl = Z[k].copy()
         loc[k] = len(rows)
-        rows.append((hk / ht, ht, a, b, ga, gla, zk.copy(), gb, glb, zl if okl else Z[k].copy()))
+        rows.append((hk / ht, ht, a, b, ga, gla, zk.copy(), gb, glb, zl))
     nl, nm = len(rows), len(system.m_lam)
 
     def col(j, width):

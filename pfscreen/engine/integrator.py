@@ -218,8 +218,9 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
     steps): the modes after (M) and before (Prior) each point's last UPDATE, and how each
     point's step got its size (steps[k] = candidate size h_c (s), the trial size h_t (s)
     whose switching function q crossed, q, and q's values a at the step's start and b at
-    the trial end, so h_k = a/(a - b) h_t; h_t = 0, q = -1 when no crossing shortened it),
-    for the adjoint (engine/adjoint.py; no rows: nothing recorded)."""
+    the trial end, so h_k = a/(a - b) h_t; h_t = 0, q = -1 when no crossing shortened it;
+    1 if the UPDATE at the step's end moved a state onto its limit, else 0), for the
+    adjoint (engine/adjoint.py; no rows: nothing recorded)."""
     evaluate = ENG[0][0]
     nb = NET[3].shape[0]
     N = z.shape[0]
@@ -333,6 +334,12 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
         if steps.shape[0] > 0:
             steps[nrec, 0], steps[nrec, 1], steps[nrec, 2] = h_cand, h_loc, q_loc
             steps[nrec, 3], steps[nrec, 4] = a_loc, b_loc
+            moved = 0.0                   # UPDATE put a state onto its limit (zk: Newton's solution)
+            for i in range(nx):
+                if z[i] != zk[i]:
+                    moved = 1.0
+                    break
+            steps[nrec, 5] = moved
         nrec += 1
         if _spread_exceeded(z, ang_idx, island, n_island, max_spread):
             return 1, t, nrec

@@ -41,9 +41,9 @@ class Trajectory:
     modes: tuple | None = None                      # with states=True: (M, Prior, Mj), time × discrete mode, the
                                                     #  modes after and before each point's last UPDATE and those of
                                                     #  the jump at a post-event point (engine/adjoint.py)
-    steps: np.ndarray | None = None                 # with states=True: time × 5, how each point's step got its
-                                                    #  size (h candidate, h trial, crossing, a, b: see
-                                                    #  integrator.advance)
+    steps: np.ndarray | None = None                 # with states=True: time × 6, how each point's step got its
+                                                    #  size (h candidate, h trial, crossing, a, b) and whether
+                                                    #  UPDATE clipped a state there (integrator.advance)
 
 
 def _hold_tripped(sigs: dict, alive: np.ndarray) -> None:
@@ -97,7 +97,7 @@ class _Buffers:
         self.zc_hits = np.zeros(system.zc_n, np.int64)   # steps ended at a located crossing, per switching function
         self.midx = system.mode_index() if states else np.zeros(0, np.int64)
         self.MR = ((self.midx,) + tuple(np.zeros((cap if states else 0, len(self.midx))) for _ in range(3))
-                   + (np.zeros((cap if states else 0, 5)),))
+                   + (np.zeros((cap if states else 0, 6)),))
 
     def grow(self):
         self.rec_t = np.concatenate([self.rec_t, np.empty_like(self.rec_t)])
