@@ -32,10 +32,10 @@ a = A_xx⁻ᵀ (p - Cᵀ b).
 The step grid moves with λ too, and is differentiated (``_grid``, from the forward run's
 record of why each step has its size, ``Trajectory.steps``): a step shortened to end on a
 located crossing has h = θ h_trial with θ = a/(a - b), the switching function at z_{k-1}
-and at the end of the trial step (re-solved here for its gradient), so its adjoint adds ∂J/∂θ·∇a at
-z_{k-1} and a transposed solve for the trial step; the steps after it grow as GROWTH h_{k-1},
-a step ending on an event or t_end takes the rest of the segment, and the metric's
-quadrature weights move with the sample instants (∂J/∂t_k). The modes (limiter locks,
+and at the end of the trial step (re-solved here for its gradient), so its adjoint adds
+∂J/∂θ·∇a at z_{k-1} and a transposed solve for the trial step; the steps after it grow
+as GROWTH h_{k-1}, a step ending on an event or t_end takes the rest of the segment, and
+the metric's quadrature weights move with the sample instants (∂J/∂t_k). The modes (limiter locks,
 which limit is hit in which step) and the event instants are held, at the forward run's
 own values (recorded by the forward run around every UPDATE, ``Trajectory.modes``; for a
 trajectory without them ``replay_modes`` re-decides them in the forward order, not the
@@ -708,7 +708,7 @@ def _zc_gradient(system, z, q, scratch, delta=1e-6):
     return g, gl
 
 
-GRID_TOL = 1e-9     # relative: step sizes equal to this are the same size
+GRID_TOL = 1e-9     # relative: two step sizes this close are the same size
 
 
 def _pow2(r: float) -> float | None:
