@@ -196,9 +196,9 @@ def _record(z, t, rec_t, rec_z, rec_idx, rec_s, sig_rows, sig, nrec):
 
 
 def no_modes() -> tuple:
-    """MR (see ``advance``) of a run that records no modes."""
+    """MR (see ``advance``) of a run that records no modes and no step record."""
     e = np.zeros((0, 0))
-    return (np.zeros(0, np.int64), e, e, e)
+    return (np.zeros(0, np.int64), e, e, e, np.zeros((0, 6)))
 
 
 @njit(cache=True, inline="always", error_model="numpy")

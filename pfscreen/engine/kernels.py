@@ -24,14 +24,13 @@ and signals), NET (network), MON (the paper's monitored branches), LU (the facto
 
 from __future__ import annotations
 
-import numpy as np
-from numba import carray, njit, types
-from numba.extending import intrinsic
-from numba.typed import List
-
 import warnings
 
+import numpy as np
+from numba import carray, njit, types
 from numba.core.errors import NumbaExperimentalFeatureWarning
+from numba.extending import intrinsic
+from numba.typed import List
 
 from pfscreen.engine import unitlu
 from pfscreen.models.base import F, JAC, KERNEL_SIG, SIG, UPDATE, Y
