@@ -453,7 +453,8 @@ def shared_dir():
     return bench_grids.shared_dir()
 
 
-def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float, kinks: str = "locate") -> dict:
+def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float, kinks: str = "locate",
+             h_max: float = 0.0) -> dict:
     import numpy as np
 
     from pfscreen.engine.integrator import Options
@@ -481,7 +482,7 @@ def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float, kinks: st
         cset = dataclasses.replace(cset, items=tuple(cset.items[i] for i in pick))
     n = len(cset)
     task_s = []
-    pool = Pool(case, jobs=jobs, options=Options(locate_kinks=kinks == "locate"))
+    pool = Pool(case, jobs=jobs, options=Options(locate_kinks=kinks == "locate", h_max=h_max))
     from pfscreen.run.pool import _load_kernels
     _load_kernels(case, pool.options, pool.metric)     # compiled kernels and the case's models, before the clock
     c0 = _children_cpu()
@@ -510,7 +511,7 @@ def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float, kinks: st
         classes[str(c.severity_class)] = classes.get(str(c.severity_class), 0) + 1
     rate = n / wall
     p = f"n1_{name}"
-    return {f"{p}_listed": n_all, f"{p}_screened": n, f"{p}_jobs": jobs, f"{p}_kinks": kinks, f"{p}_setup_s": t_setup,
+    return {f"{p}_listed": n_all, f"{p}_screened": n, f"{p}_jobs": jobs, f"{p}_kinks": kinks, f"{p}_h_max": h_max, f"{p}_setup_s": t_setup,
             f"{p}_wall_s": wall, f"{p}_per_s": rate, f"{p}_full_s_estimate": n_all / rate,
             f"{p}_sim_s_median": float(np.nanmedian(ts)), f"{p}_sim_s_p90": float(np.nanpercentile(ts, 90)),
             f"{p}_sim_s_max": float(np.nanmax(ts)), f"{p}_worker_cpu_s": cpu, f"{p}_parallelism": delivered,
@@ -762,6 +763,8 @@ def main() -> int:
     ap.add_argument("--n1-only", action="store_true", help="only the N-1 sections")
     ap.add_argument("--n1-kinks", choices=("locate", "step"), default="locate",
                     help="the integrator's treatment of clips crossed inside a step (screen --kinks)")
+    ap.add_argument("--n1-h-max", type=float, default=0.0, metavar="S",
+                    help="let the steps grow to S where the local error allows (screen --h-max; default fixed)")
     ap.add_argument("--only", default=None, metavar="SECTIONS",
                     help="comma-separated sections to run: simulate, pool, cct, optimize, sweep, dask, gradient "
                          "(default all)")
@@ -815,7 +818,8 @@ def main() -> int:
             ap.error(f"--n1: unknown case {x!r} (one of {', '.join(N1_CASES)})")
     if a.n1_only:
         sections = []
-    sections += [(f"n1 {x}", (lambda x=x: bench_n1(x, a.n1_jobs, a.n1_sample, 0.5 if a.quick else 1.0, a.n1_kinks)),
+    sections += [(f"n1 {x}", (lambda x=x: bench_n1(x, a.n1_jobs, a.n1_sample, 0.5 if a.quick else 1.0, a.n1_kinks,
+                                                       a.n1_h_max)),
                   (f"n1_{x}_per_s",)) for x in n1]
     from pfscreen.run.threads import single_blas_thread
     single_blas_thread()                        # as the command line runs (run/threads.py)

@@ -31,6 +31,9 @@ BAD = [
     (["simulate", "smoke", "--fault", "3:0.1", "--t-end", "1e6"], "--t-end"),
     (["simulate", "smoke", "--fault", "3:0.1", "--step", "1e-9"], "--step"),
     (["simulate", "smoke", "--fault", "3:0.1", "--step", "1e-5"], "more than the limit of 1000000 per run"),
+    (["simulate", "smoke", "--fault", "3:0.1", "--h-max", "0.005"], "--h-max"),     # below --step
+    (["simulate", "smoke", "--fault", "3:0.1", "--h-max", "0.04", "--lte-tol", "0"], "--lte-tol"),
+    (["screen", "smoke", "smoke-faults", "--h-max", "inf"], "--h-max"),
     (["simulate", "smoke", "--alpha", "nan"], "--alpha"),
     (["simulate", "smoke", "--alpha", "inf"], "--alpha"),
     (["simulate", "smoke", "--alpha", "-1"], "--alpha"),

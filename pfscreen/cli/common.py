@@ -182,6 +182,27 @@ def common_case_options(fn):
     return fn
 
 
+def step_growth_options(fn):
+    """``--h-max`` and ``--lte-tol``: steps that grow where the local error allows, for a
+    command that only simulates (a gradient needs the fixed step)."""
+    fn = click.option("--lte-tol", type=float, default=1e-5, show_default=True,
+                      help="With --h-max: the local error a longer step may make, on the bus voltages (pu) and "
+                           "rotor angles (rad).")(fn)
+    return click.option("--h-max", type=float, default=None,
+                        help="Let a step grow, doubling, up to this many s where its estimated local error leaves "
+                             "room (quiet stretches: before the event, a decaying tail); events and located "
+                             "crossings bring it back to --step. Default: a fixed --step. docs/validation.md "
+                             "gives the cost in accuracy.")(fn)
+
+
+def integrator_options(step, kinks, h_max, lte_tol):
+    """The integrator's Options from the command line, the growth checked against --step."""
+    from pfscreen.engine.integrator import Options
+    limits.number("--h-max", h_max, lo=step, hi=limits.MAX_STEP)
+    limits.positive("--lte-tol", lte_tol, hi=1.0)
+    return Options(h=step, locate_kinks=kinks == "locate", h_max=h_max or 0.0, lte_tol=lte_tol)
+
+
 def executor_options(fn):
     """``--executor local|dask`` and ``--scheduler ADDRESS`` for a command that runs many
     simulations; the command receives ``executor`` (an ExecutorSpec), checked against

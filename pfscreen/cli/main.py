@@ -20,7 +20,8 @@ from pfscreen.cli import render
 from pfscreen.cli.case_source import case_source_options, initial_point, provenance, report_init_notes
 from pfscreen.cli.common import (EXIT_OK, EXIT_VIOLATION, Group, Progress, check_common, check_optimizer,
                                  check_output, common_case_options, emit_json, executor_options, guarded,
-                                 install_signals, metric_options, parse_bounds, prepare_case)
+                                 install_signals, integrator_options, metric_options, parse_bounds, prepare_case,
+                                 step_growth_options)
 from pfscreen.errors import InputError
 
 
@@ -123,18 +124,18 @@ def _contingency(path: str, name: str | None, case):
               help="Windup clips and min/max selectors crossed inside a step: end the step there (locate) or step "
                    "over them (step: second order still, fewer factorizations; docs/validation.md gives the cost "
                    "in accuracy).")
+@step_growth_options
 @common_case_options
 @case_source_options
 @guarded
 def simulate(case_name, fault_spec, fault_x, cont_file, cont_name, trips, stability_rule, t_end, output, overwrite,
-             kinks, gains_file, scale, step, alpha, T, tau, m_bar, as_json, case_opts):
+             kinks, h_max, lte_tol, gains_file, scale, step, alpha, T, tau, m_bar, as_json, case_opts):
     """Simulate one fault, a contingency of a contingency file or an undisturbed run, and
     report the stability metric and the security criteria (exit 3 if unstable, failed,
     incomplete - a fault never cleared or a run that ends before the metric window
     does - or, for a file that states criteria, a criterion violated)."""
     from dataclasses import replace
 
-    from pfscreen.engine.integrator import Options
     from pfscreen.studies.criteria import Criteria
     from pfscreen.studies.simulate import Simulator
     from pfscreen.studies.metrics import normalize_summary
@@ -162,8 +163,9 @@ def simulate(case_name, fault_spec, fault_x, cont_file, cont_name, trips, stabil
     t_clear = max([case.fault_time + (fault.duration if fault else 0.0)] + [e.t for e in events])
     limits.run_length(t_end if t_end is not None else t_clear + mopts.T, step,
                       states=limits.case_variables(case), name="--t-end" if t_end is not None else "run length")
-    opts = Options(h=step, locate_kinks=kinks == "locate")
+    opts = integrator_options(step, kinks, h_max, lte_tol)
     options = {"fault": fault_spec, "fault_x": fault_x, "t_end": t_end, "step": step, "kinks": kinks,
+               "h_max": h_max, "lte_tol": lte_tol if h_max else None,
                "scale": scale or 1.0,
                "metric": mopts.__dict__, "gains": case.gains(), "contingency": cont_file, "name": cont_name,
                "trips": list(trips), "stability_rule": criteria.stability.rule, **case_opts.given()}
@@ -248,18 +250,19 @@ def _faults_and_case(case_name, faults_name, gains_file, scale, need_thresholds:
               help="Windup clips and min/max selectors crossed inside a step: end the step there (locate) or step "
                    "over them (step: second order still, fewer factorizations; docs/validation.md gives the cost "
                    "in accuracy).")
+@step_growth_options
 @common_case_options
 @case_source_options
 @guarded
 @executor_options
 def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresholds, calibrate_fraction,
-           write_faults, save_trajectories, output, overwrite, resume, quiet, stability_rule, kinks, gains_file, scale, step,
+           write_faults, save_trajectories, output, overwrite, resume, quiet, stability_rule, kinks, h_max, lte_tol,
+           gains_file, scale, step,
            alpha, T, tau, m_bar, as_json, case_opts, executor):
     """Screen every contingency of FAULTS: penalties, margins, P_sys, the security criteria
     and the ranking by severity (exit 3 if a margin is violated, a run is unstable,
     failed or incomplete, or - where the file states criteria - a criterion is violated)."""
     from pfscreen.io.contingencies import write_contingencies
-    from pfscreen.engine.integrator import Options
     from pfscreen.store.files import check_side_output
     from pfscreen.studies.screening import check_screen_options, parse_scan
     from pfscreen.studies.screening import screen as run_screen
@@ -275,7 +278,7 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
     scan_d = parse_scan(scan) if scan else None
     do_cct = do_cct or scan_d is not None      # a scan marks each contingency's CCT
     mopts = metric_options(case, alpha, T, tau, m_bar)
-    opts = Options(h=step, locate_kinks=kinks == "locate")
+    opts = integrator_options(step, kinks, h_max, lte_tol)
     check_screen_options(case, cset, mopts, opts, cct_tol=cct_tol, calibrate_fraction=calibrate_fraction,
                          scan=scan_d)
     wf = None
@@ -286,7 +289,8 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
                           what="calibrated fault file")
     notes = initial_point(case)
     gains = list(case.gains().values())
-    options = {"step": step, "kinks": kinks, "scale": case.scale, "metric": mopts.__dict__, "gains": case.gains(),
+    options = {"step": step, "kinks": kinks, "h_max": h_max, "lte_tol": lte_tol if h_max else None,
+               "scale": case.scale, "metric": mopts.__dict__, "gains": case.gains(),
                "cct": do_cct, "cct_tol": cct_tol, "scan": scan, "calibrate": calibrate_thresholds,
                "calibrate_fraction": calibrate_fraction, "save_trajectories": save_trajectories,
                **({"stability_rule": stability_rule} if stability_rule else {}), **case_opts.given()}

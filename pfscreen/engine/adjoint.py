@@ -850,6 +850,9 @@ def gains_gradient(system, traj, dJw: np.ndarray, dJv: np.ndarray, k_stop: int =
     if traj.x is None or traj.segment is None:
         raise ValueError("the trajectory must be recorded with states=True")
     opts = opts or Options()
+    if opts.h_max > opts.h:
+        # a step doubled on the local error is a decision the sweep does not replay
+        raise ValueError("the adjoint needs the fixed step: Options.h_max must not exceed h")
     nx = system.nx
     n = len(traj.t)
     Z = np.empty((n, system.N))

@@ -50,6 +50,7 @@ from pfscreen.models.base import JAC, UPDATE
 ZC_TOL = 1e-9      # switching functions within this of zero at both ends of a step: no crossing
 CHATTER_STEPS, CHATTER_COUNT, MUTE_STEPS = 5, 3, 50   # located 3 times within 5 steps: muted for 50
 GROWTH = 4.0       # after a shortened step the next may be this much longer (engine/adjoint.py mirrors it)
+QUIET_STEPS = 3    # steps in a row with room for twice the step before it is doubled (Options.h_max)
 
 
 @dataclass
@@ -60,6 +61,8 @@ class Options:
     max_iter: int = 12         # Newton iterations per step attempt
     max_spread: float = np.pi  # loss-of-synchronism threshold on max δ - min δ within an island, rad
     locate_kinks: bool = True  # False: step over the families' kinks (see the module doc)
+    h_max: float = 0.0         # > h: a step may grow to h_max where the local error allows (0: fixed h)
+    lte_tol: float = 1e-5      # the local error allowed a step longer than h (pu of voltage, rad)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -164,6 +167,30 @@ def newton(zk, zn, fn, cc, F, R, zc, FAM, UN, NET, MON, LU, EL, tol, max_iter, h
     return False, False
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def local_error(zk, zp, h, hprev, hprev2, nx, ang_idx):
+    """The trapezoidal step's local error (pu, rad) estimated from the corrector zk's
+    distance to the predictor zp (Milne's device): both errors are third order in z''',
+    -h³/12 z''' for the corrector and h (h + a1)(h + a2)/6 z''' for the quadratic
+    extrapolation through the points a1 = hprev and a2 = hprev + hprev2 back. Measured on
+    what the screening judges, the bus voltages (real and imaginary parts, pu) and the
+    rotor angles (rad), not on the controllers' internal states: a regulator's output
+    behind a gain of 400 carries a large error that its machine's voltage does not show."""
+    a1, a2 = hprev, hprev + hprev2
+    ct = h * h * h / 12.0
+    w = ct / (ct + h * (h + a1) * (h + a2) / 6.0)
+    est = 0.0
+    for k in range(nx, zk.shape[0]):
+        e = abs(zk[k] - zp[k])
+        if e > est:
+            est = e
+    for u in range(ang_idx.shape[0]):
+        e = abs(zk[ang_idx[u]] - zp[ang_idx[u]])
+        if e > est:
+            est = e
+    return w * est
+
+
 @njit(cache=True, error_model="numpy")
 def _spread_exceeded(z, ang_idx, island, n_island, max_spread):
     if n_island == 0:
@@ -209,7 +236,7 @@ def _snap(fb, midx, dst, k):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter, max_spread,
+def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, grow, tol, max_iter, max_spread,
             rec_t, rec_z, rec_idx, rec_s, sig_rows, nrec, stats, ang_idx, island, n_island, zc_n, zc_hits, zc_loc,
             MR, ENG):
     """Trapezoidal steps from t to t_stop, recording every accepted point. Returns
@@ -220,7 +247,14 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
     whose switching function q crossed, q, and q's values a at the step's start and b at
     the trial end, so h_k = a/(a - b) h_t; h_t = 0, q = -1 when no crossing shortened it;
     1 if the UPDATE at the step's end moved a state onto its limit, else 0), for the
-    adjoint (engine/adjoint.py; no rows: nothing recorded)."""
+    adjoint (engine/adjoint.py; no rows: nothing recorded).
+
+    grow = (h_max, lte_tol) (``Options``): with h_max > h_nom, a step of at least h_nom
+    whose estimated local error (``local_error``) leaves room for twice the step
+    (8 · error < lte_tol / 2, the error being O(h³)) QUIET_STEPS times in a row doubles, up
+    to h_max; a step longer than h_nom whose error exceeds lte_tol is redone at half the
+    size. Events and located crossings bring the step back to h_nom, so the growth only
+    spans quiet stretches (a run's pre-fault second, a decaying tail)."""
     evaluate = ENG[0][0]
     nb = NET[3].shape[0]
     N = z.shape[0]
@@ -232,6 +266,10 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
     zn = np.empty(N)
     zk = np.empty(N)
     fn = np.empty(nx)
+    h_max, lte_tol = grow
+    growing = h_max > h_nom
+    zp = np.empty(N if growing else 0)       # the predictor, for the local error
+    quiet = 0
     zc0 = np.empty(zc_n)
     zc1 = np.empty(zc_n)
     zc_last = np.full(zc_n, -1000000, np.int64)
@@ -259,8 +297,11 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
             fn[k] = F[k]
         _copy(zn, z)
         located = False
+        est = -1.0                  # the accepted step's local error (-1: not estimated)
         while True:
             predict(zk, zn, zprev, zprev2, n_prev, hprev, hprev2, h_try)
+            if growing:
+                _copy(zp, zk)
             if not (0.7 * lu_cc[0] < 0.5 * h_try < 1.4 * lu_cc[0]):
                 have_lu = no_lu        # a matrix made for a step this different would converge slowly
             stale = have_lu
@@ -297,9 +338,16 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
                     zc_last[q_hit] = stats[0]
                     h_loc, q_loc, a_loc, b_loc = h_try, q_hit, zc0[q_hit], zc1[q_hit]
                     h_try *= theta
-                    target = -1.0
+                    target, est = -1.0, -1.0
                     located = True
                     continue
+                if growing and not located and n_prev >= 2:
+                    est = local_error(zk, zp, h_try, hprev, hprev2, nx, ang_idx)
+                    if est > lte_tol and h_try > h_nom * (1.0 + 1e-9):
+                        stats[3] += 1
+                        h_try = max(h_nom, 0.5 * h_try)
+                        h_cand, target, quiet = h_try, -1.0, 0
+                        continue
                 break
             if stale:
                 have_lu = no_lu
@@ -326,6 +374,19 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter
         # fault; growing 4× at a time keeps every validation tolerance, at 25 % fewer
         # factorizations than 2× on ACTIVSg2000's N-1 runs)
         h = min(h_nom, GROWTH * h_try)
+        if growing:
+            # a full step (not shortened by a crossing, a halving or the segment's end)
+            # of at least h_nom, with room for twice the size: doubled after QUIET_STEPS
+            if est >= 0.0 and h_try == h_cand and target < 0.0 and h_try >= h_nom * (1.0 - 1e-9):
+                if 16.0 * est < lte_tol:
+                    quiet += 1
+                else:
+                    quiet = 0
+                h = min(h_max, 2.0 * h_try) if quiet >= QUIET_STEPS else h_try
+                if h > h_try:
+                    quiet = 0
+            else:
+                quiet = 0
         # history term of the next step; re-decides the discrete modes (and clips)
         _snap(fb, midx, MR[2], nrec)
         evaluate(z, F, f_upd, FAM, UN, NET, MON, zc0)
@@ -374,7 +435,7 @@ def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n, MR, k, ENG):
 
 @njit(cache=True, error_model="numpy")
 def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, T_island, T_nisl, t_end,
-                 FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter, max_spread,
+                 FAM, UN, NET, MON, LU, EL, h_nom, h_min, h_max, lte_tol, tol, max_iter, max_spread,
                  rec_t, rec_z, rec_idx, rec_s, sig_rows, rec_seg, nrec, stats, ang_idx, zc_n, zc_hits, zc_loc, MR, ENG):
     """The whole run in one compiled call: steps from (t, topology segment ``seg``) to
     t_end through the event instants t_ev; after event k the topology is T_*[k + 1]
@@ -390,7 +451,8 @@ def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T
     cap = rec_t.shape[0]
     while True:
         t_stop = min(t_ev[seg] if seg < K else t_end, t_end)
-        code, t, n2 = advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, tol, max_iter, max_spread,
+        code, t, n2 = advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, (h_max, lte_tol), tol,
+                              max_iter, max_spread,
                               rec_t, rec_z, rec_idx, rec_s, sig_rows, nrec, stats, ang_idx, T_island[seg],
                               T_nisl[seg], zc_n, zc_hits, zc_loc, MR, ENG)
         for q in range(nrec, n2):
