@@ -454,7 +454,7 @@ def shared_dir():
 
 
 def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float, kinks: str = "locate",
-             h_max: float = 0.0) -> dict:
+             h_max: float = 0.0, lte_tol: float = 1e-5, newton_tol: float = 1e-8) -> dict:
     import numpy as np
 
     from pfscreen.engine.integrator import Options
@@ -482,7 +482,9 @@ def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float, kinks: st
         cset = dataclasses.replace(cset, items=tuple(cset.items[i] for i in pick))
     n = len(cset)
     task_s = []
-    pool = Pool(case, jobs=jobs, options=Options(locate_kinks=kinks == "locate", h_max=h_max))
+    pool = Pool(case, jobs=jobs, options=Options(locate_kinks=kinks == "locate",
+                                                       locate_limits=kinks != "step-limits", h_max=h_max,
+                                                       lte_tol=lte_tol, tol=newton_tol))
     from pfscreen.run.pool import _load_kernels
     _load_kernels(case, pool.options, pool.metric)     # compiled kernels and the case's models, before the clock
     c0 = _children_cpu()
@@ -511,7 +513,8 @@ def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float, kinks: st
         classes[str(c.severity_class)] = classes.get(str(c.severity_class), 0) + 1
     rate = n / wall
     p = f"n1_{name}"
-    return {f"{p}_listed": n_all, f"{p}_screened": n, f"{p}_jobs": jobs, f"{p}_kinks": kinks, f"{p}_h_max": h_max, f"{p}_setup_s": t_setup,
+    return {f"{p}_listed": n_all, f"{p}_screened": n, f"{p}_jobs": jobs, f"{p}_kinks": kinks, f"{p}_h_max": h_max,
+            f"{p}_lte_tol": lte_tol, f"{p}_newton_tol": newton_tol, f"{p}_setup_s": t_setup,
             f"{p}_wall_s": wall, f"{p}_per_s": rate, f"{p}_full_s_estimate": n_all / rate,
             f"{p}_sim_s_median": float(np.nanmedian(ts)), f"{p}_sim_s_p90": float(np.nanpercentile(ts, 90)),
             f"{p}_sim_s_max": float(np.nanmax(ts)), f"{p}_worker_cpu_s": cpu, f"{p}_parallelism": delivered,
@@ -761,10 +764,12 @@ def main() -> int:
     ap.add_argument("--n1-sample", type=int, default=None, help="screen this many contingencies of each list")
     ap.add_argument("--n1-jobs", type=int, default=2, help="workers for the N-1 screens (2)")
     ap.add_argument("--n1-only", action="store_true", help="only the N-1 sections")
-    ap.add_argument("--n1-kinks", choices=("locate", "step"), default="locate",
+    ap.add_argument("--n1-kinks", choices=("locate", "step", "step-limits"), default="locate",
                     help="the integrator's treatment of clips crossed inside a step (screen --kinks)")
     ap.add_argument("--n1-h-max", type=float, default=0.0, metavar="S",
                     help="let the steps grow to S where the local error allows (screen --h-max; default fixed)")
+    ap.add_argument("--n1-lte-tol", type=float, default=1e-5, help="screen --lte-tol")
+    ap.add_argument("--n1-newton-tol", type=float, default=1e-8, help="screen --newton-tol")
     ap.add_argument("--only", default=None, metavar="SECTIONS",
                     help="comma-separated sections to run: simulate, pool, cct, optimize, sweep, dask, gradient "
                          "(default all)")
@@ -819,7 +824,7 @@ def main() -> int:
     if a.n1_only:
         sections = []
     sections += [(f"n1 {x}", (lambda x=x: bench_n1(x, a.n1_jobs, a.n1_sample, 0.5 if a.quick else 1.0, a.n1_kinks,
-                                                       a.n1_h_max)),
+                                                       a.n1_h_max, a.n1_lte_tol, a.n1_newton_tol)),
                   (f"n1_{x}_per_s",)) for x in n1]
     from pfscreen.run.threads import single_blas_thread
     single_blas_thread()                        # as the command line runs (run/threads.py)

@@ -183,8 +183,11 @@ def common_case_options(fn):
 
 
 def step_growth_options(fn):
-    """``--h-max`` and ``--lte-tol``: steps that grow where the local error allows, for a
-    command that only simulates (a gradient needs the fixed step)."""
+    """``--h-max``, ``--lte-tol`` (steps that grow where the local error allows) and
+    ``--newton-tol``, for a command that only simulates (a gradient needs the fixed step
+    and the tight Newton tolerance its central-difference checks were made at)."""
+    fn = click.option("--newton-tol", type=float, default=1e-8, show_default=True,
+                      help="Newton's convergence tolerance on the largest update (pu, rad).")(fn)
     fn = click.option("--lte-tol", type=float, default=1e-5, show_default=True,
                       help="With --h-max: the local error a longer step may make, on the bus voltages (pu) and "
                            "rotor angles (rad).")(fn)
@@ -195,12 +198,14 @@ def step_growth_options(fn):
                              "gives the cost in accuracy.")(fn)
 
 
-def integrator_options(step, kinks, h_max, lte_tol):
+def integrator_options(step, kinks, h_max, lte_tol, newton_tol):
     """The integrator's Options from the command line, the growth checked against --step."""
     from pfscreen.engine.integrator import Options
     limits.number("--h-max", h_max, lo=step, hi=limits.MAX_STEP)
     limits.positive("--lte-tol", lte_tol, hi=1.0)
-    return Options(h=step, locate_kinks=kinks == "locate", h_max=h_max or 0.0, lte_tol=lte_tol)
+    limits.number("--newton-tol", newton_tol, lo=1e-14, hi=1e-3)
+    return Options(h=step, locate_kinks=kinks == "locate", locate_limits=kinks != "step-limits", h_max=h_max or 0.0,
+                   lte_tol=lte_tol, tol=newton_tol)
 
 
 def executor_options(fn):

@@ -120,16 +120,17 @@ def _contingency(path: str, name: str | None, case):
 @click.option("--t-end", type=float, default=None, help="End time, s (default clearing + metric window).")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="Write trajectories to this HDF5 file.")
 @click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
-@click.option("--kinks", type=click.Choice(["locate", "step"]), default="locate", show_default=True,
+@click.option("--kinks", type=click.Choice(["locate", "step", "step-limits"]), default="locate", show_default=True,
               help="Windup clips and min/max selectors crossed inside a step: end the step there (locate) or step "
-                   "over them (step: second order still, fewer factorizations; docs/validation.md gives the cost "
-                   "in accuracy).")
+                   "over them (step: second order still, fewer factorizations); step-limits also steps over the "
+                   "non-windup limits (the state is put on its limit at the step's end). docs/validation.md gives "
+                   "the cost in accuracy.")
 @step_growth_options
 @common_case_options
 @case_source_options
 @guarded
 def simulate(case_name, fault_spec, fault_x, cont_file, cont_name, trips, stability_rule, t_end, output, overwrite,
-             kinks, h_max, lte_tol, gains_file, scale, step, alpha, T, tau, m_bar, as_json, case_opts):
+             kinks, h_max, lte_tol, newton_tol, gains_file, scale, step, alpha, T, tau, m_bar, as_json, case_opts):
     """Simulate one fault, a contingency of a contingency file or an undisturbed run, and
     report the stability metric and the security criteria (exit 3 if unstable, failed,
     incomplete - a fault never cleared or a run that ends before the metric window
@@ -163,9 +164,9 @@ def simulate(case_name, fault_spec, fault_x, cont_file, cont_name, trips, stabil
     t_clear = max([case.fault_time + (fault.duration if fault else 0.0)] + [e.t for e in events])
     limits.run_length(t_end if t_end is not None else t_clear + mopts.T, step,
                       states=limits.case_variables(case), name="--t-end" if t_end is not None else "run length")
-    opts = integrator_options(step, kinks, h_max, lte_tol)
+    opts = integrator_options(step, kinks, h_max, lte_tol, newton_tol)
     options = {"fault": fault_spec, "fault_x": fault_x, "t_end": t_end, "step": step, "kinks": kinks,
-               "h_max": h_max, "lte_tol": lte_tol if h_max else None,
+               "h_max": h_max, "lte_tol": lte_tol if h_max else None, "newton_tol": newton_tol,
                "scale": scale or 1.0,
                "metric": mopts.__dict__, "gains": case.gains(), "contingency": cont_file, "name": cont_name,
                "trips": list(trips), "stability_rule": criteria.stability.rule, **case_opts.given()}
@@ -246,10 +247,11 @@ def _faults_and_case(case_name, faults_name, gains_file, scale, need_thresholds:
 @click.option("--stability-rule", type=click.Choice(["spread", "coi"]), default=None,
               help="Override the file's stability rule (default spread: 180° at the first swing; coi: a pole "
                    "slipped against the centre of inertia); the CCTs use it too.")
-@click.option("--kinks", type=click.Choice(["locate", "step"]), default="locate", show_default=True,
+@click.option("--kinks", type=click.Choice(["locate", "step", "step-limits"]), default="locate", show_default=True,
               help="Windup clips and min/max selectors crossed inside a step: end the step there (locate) or step "
-                   "over them (step: second order still, fewer factorizations; docs/validation.md gives the cost "
-                   "in accuracy).")
+                   "over them (step: second order still, fewer factorizations); step-limits also steps over the "
+                   "non-windup limits (the state is put on its limit at the step's end). docs/validation.md gives "
+                   "the cost in accuracy.")
 @step_growth_options
 @common_case_options
 @case_source_options
@@ -257,7 +259,7 @@ def _faults_and_case(case_name, faults_name, gains_file, scale, need_thresholds:
 @executor_options
 def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresholds, calibrate_fraction,
            write_faults, save_trajectories, output, overwrite, resume, quiet, stability_rule, kinks, h_max, lte_tol,
-           gains_file, scale, step,
+           newton_tol, gains_file, scale, step,
            alpha, T, tau, m_bar, as_json, case_opts, executor):
     """Screen every contingency of FAULTS: penalties, margins, P_sys, the security criteria
     and the ranking by severity (exit 3 if a margin is violated, a run is unstable,
@@ -278,7 +280,7 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
     scan_d = parse_scan(scan) if scan else None
     do_cct = do_cct or scan_d is not None      # a scan marks each contingency's CCT
     mopts = metric_options(case, alpha, T, tau, m_bar)
-    opts = integrator_options(step, kinks, h_max, lte_tol)
+    opts = integrator_options(step, kinks, h_max, lte_tol, newton_tol)
     check_screen_options(case, cset, mopts, opts, cct_tol=cct_tol, calibrate_fraction=calibrate_fraction,
                          scan=scan_d)
     wf = None
@@ -290,6 +292,7 @@ def screen(case_name, faults_name, jobs, do_cct, cct_tol, scan, calibrate_thresh
     notes = initial_point(case)
     gains = list(case.gains().values())
     options = {"step": step, "kinks": kinks, "h_max": h_max, "lte_tol": lte_tol if h_max else None,
+               "newton_tol": newton_tol,
                "scale": case.scale, "metric": mopts.__dict__, "gains": case.gains(),
                "cct": do_cct, "cct_tol": cct_tol, "scan": scan, "calibrate": calibrate_thresholds,
                "calibrate_fraction": calibrate_fraction, "save_trajectories": save_trajectories,

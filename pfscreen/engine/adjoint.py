@@ -853,6 +853,9 @@ def gains_gradient(system, traj, dJw: np.ndarray, dJv: np.ndarray, k_stop: int =
     if opts.h_max > opts.h:
         # a step doubled on the local error is a decision the sweep does not replay
         raise ValueError("the adjoint needs the fixed step: Options.h_max must not exceed h")
+    if not opts.locate_limits:
+        # a limit reached inside a step and applied at its end is not differentiated through
+        raise ValueError("the adjoint needs the non-windup limits located: Options.locate_limits")
     nx = system.nx
     n = len(traj.t)
     Z = np.empty((n, system.N))

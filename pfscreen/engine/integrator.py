@@ -22,7 +22,11 @@ second order globally, and each kink not located saves two to three factorizatio
 (ACTIVSg2000's stabilizer clips are crossed hundreds of times per run: 2.4× fewer
 factorizations). The constant depends on the loop behind the clip: ieee14's bus fault moves 4.9e-3 rad from a fine-step reference instead of 4.4e-4,
 against 3.4e-3 instead of 2.2e-3 rad on an ACTIVSg2000 line fault (docs/validation.md);
-so locating stays the default. A mode switch (a non-windup limit, a cut-off) changes the
+so locating stays the default. A non-windup limit (a state held at its limit,
+``Family.nonwindup``) switches the state's derivative, not the state: stepped over
+(``Options.locate_limits = False``) the state ends the step beyond its limit and UPDATE
+puts it back on it, so its loop sees the overshoot for less than a step, an O(h²) local
+error like a kink's. A cut-off or a threshold that switches an output changes the
 residual discontinuously and is always located.
 
 Events (faults, switching, trips) are applied between calls to ``advance``:
@@ -61,6 +65,7 @@ class Options:
     max_iter: int = 12         # Newton iterations per step attempt
     max_spread: float = np.pi  # loss-of-synchronism threshold on max δ - min δ within an island, rad
     locate_kinks: bool = True  # False: step over the families' kinks (see the module doc)
+    locate_limits: bool = True  # False: step over their non-windup limits too (see the module doc)
     h_max: float = 0.0         # > h: a step may grow to h_max where the local error allows (0: fixed h)
     lte_tol: float = 1e-5      # the local error allowed a step longer than h (pu of voltage, rad)
 

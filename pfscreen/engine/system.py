@@ -536,12 +536,17 @@ class System:
         names += [f"load V < v_low_i at bus {self.case.buses[b].key}" for b in self.zc_ibus]
         self.zc_names = names
         kink = np.zeros(self.zc_n, np.bool_)
+        held = np.zeros(self.zc_n, np.bool_)
         for inst, o in zip(self.instances, zc_off):
             n = len(inst.units)
             for q in inst.family.kinks:
                 kink[o + q * n:o + (q + 1) * n] = True
-        self.zc_kink = kink
-        self._zc_loc = {True: np.ones(self.zc_n, np.bool_), False: ~kink}
+            for q in inst.family.nonwindup:
+                held[o + q * n:o + (q + 1) * n] = True
+        self.zc_kink, self.zc_nonwindup = kink, held
+        # located under (locate_kinks, locate_limits)
+        self._zc_loc = {(k, lim): ~((kink & (not k)) | (held & (not lim))) for k in (True, False)
+                        for lim in (True, False)}
         self.FAM = (kern, meta, fb, jb, ib, self.calls, np.array(zc_off, np.int64))
         L = int(max(self.u_ns + 2 * self.u_nbl))
         nsm = int(self.u_ns.max())
@@ -595,7 +600,7 @@ class System:
 
     def zc_locate(self, opts) -> np.ndarray:
         """The switching functions the integrator locates under ``opts`` (Options)."""
-        return self._zc_loc[bool(opts.locate_kinks)]
+        return self._zc_loc[(bool(opts.locate_kinks), bool(opts.locate_limits))]
 
     # ------------------------------------------------------------------------------
     def states(self, name: str) -> tuple[np.ndarray, np.ndarray]:

@@ -46,7 +46,10 @@ Kernel. One signature for every family (``KERNEL_SIG``)::
     zc     (n_zc, n)      out         switching functions: the integrator ends a step where
                                       one changes sign (a limit reached or released);
                                       those listed in ``Family.kinks`` (pointwise clips and
-                                      selectors, no mode) are not located by default
+                                      selectors, no mode) are not located by default;
+                                      those in ``Family.nonwindup`` (a state held at its
+                                      limit: the state stays continuous) may be stepped
+                                      over too (``Options.locate_limits``)
     mode   (n_modes, n)   in/out      discrete modes (limiter locks ...), written only
                                       under UPDATE
     Jx     (n, n_states, n_states)    ∂f/∂x      (zeroed by the engine before each call)
@@ -149,6 +152,7 @@ class Family:
     feedthrough: tuple[str, ...] = ()               # inputs the outputs depend on directly
     n_zc: int = 0
     kinks: tuple[int, ...] = ()                     # switching functions of pointwise clips/selectors
+    nonwindup: tuple[int, ...] = ()                 # ... of non-windup limits (a state held at its limit)
     n_modes: int = 0
     check: Callable | None = None                   # (p) -> [(device, param, message)]
     algebraic: Callable | None = None               # (p) -> (n_states, n) bool
@@ -163,6 +167,7 @@ class Family:
         assert set(self.unit_params) <= set(UNIT_PARAMS), self.unit_params
         assert set(self.feedthrough) <= set(self.inputs)
         assert all(0 <= q < self.n_zc for q in self.kinks), self.kinks
+        assert all(0 <= q < self.n_zc and q not in self.kinks for q in self.nonwindup), self.nonwindup
 
     @property
     def param_names(self) -> tuple[str, ...]:

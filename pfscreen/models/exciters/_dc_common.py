@@ -429,7 +429,7 @@ def dc16_family(name, vt_scaled, floor0, doc, source):
     return Family(
         name=name, role="exciter", params=DC16,
         states=("vm", "xll", "vr", "efd", "xf"), inputs=("VT", "VS", "DVREF"), outputs=("EFD",),
-        derived=DC_DERIVED, n_zc=2, n_modes=2, initialize=initialize, kernel=dc16_kernel,
+        derived=DC_DERIVED, n_zc=2, nonwindup=(0, 1), n_modes=2, initialize=initialize, kernel=dc16_kernel,
         check=lambda p: dc_check(p, _R16), algebraic=lambda p: dc_algebraic(p, _R16, True),
         doc=doc, source=source, min_params=12)
 

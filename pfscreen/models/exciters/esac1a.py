@@ -78,7 +78,7 @@ FAMILY = Family(
        Param("VRMIN", "pu", "exciter input (VR) lower limit")),
     states=("VC", "xll", "VA", "VE", "xf"),
     inputs=("VT", "IFD", "VS", "DVREF"), outputs=("EFD",), feedthrough=("IFD",),
-    derived=acr.CANON, n_zc=4, kinks=(1, 3), n_modes=2,
+    derived=acr.CANON, n_zc=4, kinks=(1, 3), nonwindup=(0, 2), n_modes=2,
     initialize=initialize, kernel=acr.kernel, check=check, algebraic=acr.algebraic,
     doc=__doc__, source="PSS/E Model Library ESAC1A (IEEE Std 421.5 AC1A); OpenIPSL PSSE.ES.ESAC1A; "
                         "PowerSystems.jl PSS/E DYR mapping; OPAL-RT ePHASORsim ESAC1A")

@@ -215,7 +215,7 @@ FAMILY = Family(
             "KC", "KD", "KE", *SATURATION),
     states=("VC", "xa", "xll", "xh", "VE"),
     inputs=("VT", "IFD", "VS", "DVREF"), outputs=("EFD",), feedthrough=("IFD",),
-    derived=("VREF", "SA", "SB"), n_zc=4, kinks=(0, 1, 2), n_modes=1,
+    derived=("VREF", "SA", "SB"), n_zc=4, kinks=(0, 1, 2), nonwindup=(3,), n_modes=1,
     initialize=initialize, kernel=kernel, check=check, algebraic=algebraic,
     doc=__doc__, source="PSS/E Model Library ESAC6A (IEEE Std 421.5 AC6A); PowerSystems.jl PSS/E DYR "
                         "mapping; InterPSS DYR reader; OPAL-RT ePHASORsim ESAC6A; GridKit AC6A")

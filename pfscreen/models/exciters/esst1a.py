@@ -158,6 +158,7 @@ FAMILY = Family(
             Param("KLR", "pu", "field current limiter gain", nonneg=True),
             Param("ILR", "pu", "field current limiter reference (XADIFD)")),
     states=("vm", "xll1", "xll2", "va", "xf"), inputs=("VT", "VS", "DVREF", "IFD"), outputs=("EFD",),
-    feedthrough=("VT", "VS", "IFD"), derived=("vref",), n_zc=4, kinks=(0,), n_modes=1, initialize=initialize,
+    feedthrough=("VT", "VS", "IFD"), derived=("vref",), n_zc=4, kinks=(0,), nonwindup=(1,),
+    n_modes=1, initialize=initialize,
     kernel=kernel, check=check, algebraic=algebraic, doc=__doc__,
     source="PSS/E Model Library ESST1A (via OpenIPSL PSSE.ES.ESST1A, PowerSystems.jl DYR mapping)")

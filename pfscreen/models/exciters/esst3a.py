@@ -184,7 +184,7 @@ FAMILY = Family(
     states=("VC", "xll", "VR", "VM"),
     inputs=ST_INPUTS, outputs=("EFD",),
     feedthrough=("VTR", "VTI", "ITR", "ITI", "IFD"),
-    derived=("VREF",), n_zc=5, kinks=(0, 3, 4), n_modes=2,
+    derived=("VREF",), n_zc=5, kinks=(0, 3, 4), nonwindup=(1, 2), n_modes=2,
     initialize=initialize, kernel=kernel, check=check, algebraic=algebraic,
     doc=__doc__, source="PSS/E Model Library ESST3A (IEEE Std 421.5 ST3A); OPAL-RT ePHASORsim ESST3A; "
                         "ANDES ieee14 test case (parameter order)")

@@ -171,7 +171,7 @@ FAMILY = Family(
     states=("VC", "xr", "VA", "xm"),
     inputs=ST_INPUTS, outputs=("EFD",),
     feedthrough=("VTR", "VTI", "ITR", "ITI", "IFD"),
-    derived=("VREF",), n_zc=3, kinks=(2,), n_modes=2,
+    derived=("VREF",), n_zc=3, kinks=(2,), nonwindup=(0, 1), n_modes=2,
     initialize=initialize, kernel=kernel, check=check, algebraic=algebraic,
     doc=__doc__, source="PSS/E Model Library ESST4B (IEEE Std 421.5-2005 ST4B); OpenIPSL PSSE.ES.ESST4B; "
                         "PowerSystems.jl PSS/E DYR mapping; OPAL-RT ePHASORsim ESST4B")

@@ -65,7 +65,7 @@ FAMILY = Family(
                          "regulator output lower limit, non-windup") + acr.exciter_params(),
     states=("VC", "xll", "VR", "VE", "xf"),
     inputs=("VT", "IFD", "VS", "DVREF"), outputs=("EFD",), feedthrough=("IFD",),
-    derived=acr.CANON, n_zc=4, kinks=(1, 3), n_modes=2,
+    derived=acr.CANON, n_zc=4, kinks=(1, 3), nonwindup=(0, 2), n_modes=2,
     initialize=initialize, kernel=acr.kernel, check=check, algebraic=acr.algebraic,
     doc=__doc__, source="PSS/E Model Library EXAC1 (IEEE 1981 Type AC1); PowerSimulationsDynamics EXAC1; "
                         "PowerSystems.jl PSS/E DYR mapping; OPAL-RT ePHASORsim EXAC1")

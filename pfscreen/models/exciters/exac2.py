@@ -85,7 +85,7 @@ FAMILY = Family(
         *params(*SATURATION)),
     states=("VC", "xll", "VA", "VE", "xf"),
     inputs=("VT", "IFD", "VS", "DVREF"), outputs=("EFD",), feedthrough=("IFD",),
-    derived=acr.CANON, n_zc=4, kinks=(1, 3), n_modes=2,
+    derived=acr.CANON, n_zc=4, kinks=(1, 3), nonwindup=(0, 2), n_modes=2,
     initialize=initialize, kernel=acr.kernel, check=check, algebraic=acr.algebraic,
     doc=__doc__, source="PSS/E Model Library EXAC2 (IEEE 1981 Type AC2); OPAL-RT ePHASORsim EXAC2; "
                         "PowerSystems.jl PSS/E DYR mapping")

@@ -211,7 +211,7 @@ FAMILY = Family(
             "KI", "KC"),
     states=("VC", "xa", "x2", "x3", "w", "z", "EFD"),
     inputs=ST_INPUTS, outputs=("EFD",),
-    derived=("VREF", "SA", "SB"), n_zc=3, kinks=(1, 2), n_modes=1,
+    derived=("VREF", "SA", "SB"), n_zc=3, kinks=(1, 2), nonwindup=(0,), n_modes=1,
     initialize=initialize, kernel=kernel, check=check, algebraic=algebraic,
     doc=__doc__, source="PSS/E Model Library EXPIC1; PowerSystems.jl PSS/E DYR mapping; OPAL-RT "
                         "ePHASORsim EXPIC1; GridKit EXPIC1 (PowerWorld diagram)")

@@ -94,5 +94,5 @@ FAMILY = Family(
             Param("vrmin", "pu", "amplifier lower limit")),
     states=("vm", "vr", "rf", "efd"),
     inputs=("VT", "VS", "DVREF"), outputs=("EFD",), derived=("vref",),
-    n_zc=1, n_modes=1, initialize=initialize, kernel=kernel, check=check,
+    n_zc=1, nonwindup=(0,), n_modes=1, initialize=initialize, kernel=kernel, check=check,
     doc=__doc__, source="IEEE Std 421.5 DC1A (simplified); PSAT AVR type II")

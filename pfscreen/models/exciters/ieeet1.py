@@ -55,7 +55,7 @@ def initialize(p, sig):
 FAMILY = Family(
     name="IEEET1", role="exciter", params=PARAMS,
     states=("vm", "vr", "efd", "xf"), inputs=("VT", "VS", "DVREF"), outputs=("EFD",),
-    derived=DC_DERIVED, n_zc=2, n_modes=2, initialize=initialize, kernel=kernel,
+    derived=DC_DERIVED, n_zc=2, nonwindup=(0, 1), n_modes=2, initialize=initialize, kernel=kernel,
     check=lambda p: dc_check(p, R), algebraic=lambda p: dc_algebraic(p, R, False),
     doc=__doc__, min_params=10,
     source="PSS/E Model Library IEEET1 (via OpenIPSL PSSE.ES.IEEET1, PowerSystems.jl DYR mapping, PowerWorld)")

@@ -77,6 +77,6 @@ FAMILY = Family(
         Param("rc_rfd", "-", "rc/rfd, field discharge to field resistance ratio (0: negative field "
                              "current capability)", default=0.0, nonneg=True)),
     states=("xll", "xe"), inputs=("VT", "VS", "DVREF", "IFD"), outputs=("EFD",), derived=("vref",),
-    feedthrough=("VT", "IFD"), n_zc=2, n_modes=1, initialize=initialize, kernel=kernel, check=check,
+    feedthrough=("VT", "IFD"), n_zc=2, nonwindup=(0,), n_modes=1, initialize=initialize, kernel=kernel, check=check,
     algebraic=sexs.algebraic, doc=__doc__,
     source="PSS/E Model Library SCRX (via OpenIPSL PSSE.ES.SCRX, Dynawo SCRX, PowerSystems.jl, PowerWorld)")

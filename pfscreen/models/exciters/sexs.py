@@ -72,5 +72,5 @@ FAMILY = Family(
             Param("EMIN", "pu", "minimum exciter output"),
             Param("EMAX", "pu", "maximum exciter output")),
     states=("xll", "efd"), inputs=("VT", "VS", "DVREF"), outputs=("EFD",), derived=("vref",),
-    n_zc=2, n_modes=1, initialize=initialize, kernel=kernel, check=check, algebraic=algebraic,
+    n_zc=2, nonwindup=(0,), n_modes=1, initialize=initialize, kernel=kernel, check=check, algebraic=algebraic,
     doc=__doc__, source="PSS/E Model Library SEXS (via OpenIPSL PSSE.ES.SEXS, PowerSystems.jl DYR mapping)")

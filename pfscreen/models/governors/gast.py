@@ -103,5 +103,6 @@ FAMILY = Family(
             Param("VMIN", "pu", "minimum fuel valve opening (MBASE)"),
             Param("Dturb", "pu", "turbine damping (MBASE)", default=0.0)),
     states=("valve", "flow", "exhaust"), inputs=("OMEGA", "DPREF"), outputs=("PM",), feedthrough=("OMEGA",),
-    derived=("pref",), n_zc=2, n_modes=1, initialize=initialize, kernel=kernel, check=check, algebraic=algebraic,
+    derived=("pref",), n_zc=2, nonwindup=(0,),
+    n_modes=1, initialize=initialize, kernel=kernel, check=check, algebraic=algebraic,
     doc=__doc__, source="PSS/E Model Library (GAST); OpenIPSL PSSE.TG.GAST; PowerSimulationsDynamics GasTG")

@@ -390,6 +390,7 @@ FAMILY = Family(
     states=("pelec", "deriv", "gov_int", "valve", "turbine_ll", "texm", "load_int", "load_ctrl", "accel",
             "temp_ll", "engine_delay", "fsr_prev"),
     inputs=("OMEGA", "PE", "DPREF"), outputs=("PM",), feedthrough=("OMEGA",), unit_params=("mbase",),
-    derived=("pref", "pmwset"), n_zc=10, kinks=(2, 3, 4, 5, 6, 7, 8, 9), n_modes=2, initialize=initialize, kernel=kernel, check=check,
+    derived=("pref", "pmwset"), n_zc=10, kinks=(2, 3, 4, 5, 6, 7, 8, 9), nonwindup=(0, 1),
+    n_modes=2, initialize=initialize, kernel=kernel, check=check,
     algebraic=algebraic, doc=__doc__,
     source="PSS/E Model Library (GGOV1); GridPACK ggov1.cpp; OpenIPSL PSSE.TG.GGOV1; IEEE PES-TR1 (2013)")

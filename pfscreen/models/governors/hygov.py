@@ -144,6 +144,7 @@ FAMILY = Family(
             Param("Dturb", "pu", "turbine damping", default=0.0),
             Param("qNL", "pu", "no-load water flow", default=0.0)),
     states=("filter", "desired_gate", "gate", "flow"), inputs=("OMEGA", "DPREF"), outputs=("PM",),
-    feedthrough=("OMEGA",), derived=("nref",), n_zc=2, kinks=(1,), n_modes=1, initialize=initialize, kernel=kernel,
+    feedthrough=("OMEGA",), derived=("nref",), n_zc=2, kinks=(1,), nonwindup=(0,),
+    n_modes=1, initialize=initialize, kernel=kernel,
     check=check, algebraic=algebraic, doc=__doc__,
     source="PSS/E Model Library (HYGOV); OpenIPSL PSSE.TG.HYGOV; PowerSimulationsDynamics HydroTurbineGov")

@@ -160,5 +160,6 @@ FAMILY = Family(
             Param("K7", "pu", "fraction of HP shaft power after the fourth pass"),
             Param("K8", "pu", "fraction of LP shaft power after the fourth pass", default=0.0)),
     states=("speed_ll", "valve", "x4", "x5", "x6", "x7"), inputs=("OMEGA", "DPREF"), outputs=("PM",),
-    derived=("P0",), n_zc=2, kinks=(1,), n_modes=1, initialize=initialize, kernel=kernel, check=check, algebraic=algebraic,
+    derived=("P0",), n_zc=2, kinks=(1,), nonwindup=(0,),
+    n_modes=1, initialize=initialize, kernel=kernel, check=check, algebraic=algebraic,
     doc=__doc__, source="PSS/E Model Library (IEEEG1); IEEE Committee Report 1973/1981; STEPS IEEEG1; OpenIPSL")

@@ -92,6 +92,6 @@ FAMILY = Family(
             Param("T3", "s", "reheater lag (denominator) time constant", nonneg=True),
             Param("Dt", "pu", "turbine damping coefficient (MBASE)", default=0.0)),
     states=("valve", "reheat"), inputs=("OMEGA", "DPREF"), outputs=("PM",), feedthrough=("OMEGA",),
-    derived=("pref",), n_zc=1, n_modes=1, initialize=initialize, kernel=kernel, check=check,
+    derived=("pref",), n_zc=1, nonwindup=(0,), n_modes=1, initialize=initialize, kernel=kernel, check=check,
     algebraic=algebraic, doc=__doc__,
     source="PSS/E Model Library (TGOV1); OpenIPSL PSSE.TG.TGOV1; PowerSimulationsDynamics SteamTurbineGov1")
