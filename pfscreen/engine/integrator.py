@@ -196,6 +196,16 @@ def local_error(zk, zp, h, hprev, hprev2, nx, ang_idx):
     return w * est
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _crossed(zc0, zc1, watch):
+    """One of the switching functions ``watch`` (indices) changed sign over the step."""
+    for i in range(watch.shape[0]):
+        a, b = zc0[watch[i]], zc1[watch[i]]
+        if ((a > 0.0 and b < 0.0) or (a < 0.0 and b > 0.0)) and max(abs(a), abs(b)) > ZC_TOL:
+            return True
+    return False
+
+
 @njit(cache=True, error_model="numpy")
 def _spread_exceeded(z, ang_idx, island, n_island, max_spread):
     if n_island == 0:
@@ -254,12 +264,14 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, grow, tol, ma
     1 if the UPDATE at the step's end moved a state onto its limit, else 0), for the
     adjoint (engine/adjoint.py; no rows: nothing recorded).
 
-    grow = (h_max, lte_tol) (``Options``): with h_max > h_nom, a step of at least h_nom
+    grow = (h_max, lte_tol, zc_watch) (``Options``; zc_watch: the switching functions
+    stepped over, indices): with h_max > h_nom, a step of at least h_nom
     whose estimated local error (``local_error``) leaves room for twice the step
     (8 · error < lte_tol / 2, the error being O(h³)) QUIET_STEPS times in a row doubles, up
-    to h_max; a step longer than h_nom whose error exceeds lte_tol is redone at half the
-    size. Events and located crossings bring the step back to h_nom, so the growth only
-    spans quiet stretches (a run's pre-fault second, a decaying tail)."""
+    to h_max; a step longer than h_nom whose error exceeds lte_tol, or inside which one of
+    zc_watch changed sign, is redone at half the size. Events and crossings bring the
+    step back to h_nom, so the growth only spans quiet stretches (a run's pre-fault
+    second, a decaying tail)."""
     evaluate = ENG[0][0]
     nb = NET[3].shape[0]
     N = z.shape[0]
@@ -271,7 +283,7 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, grow, tol, ma
     zn = np.empty(N)
     zk = np.empty(N)
     fn = np.empty(nx)
-    h_max, lte_tol = grow
+    h_max, lte_tol, zc_watch = grow
     growing = h_max > h_nom
     zp = np.empty(N if growing else 0)       # the predictor, for the local error
     quiet = 0
@@ -347,8 +359,13 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, grow, tol, ma
                     located = True
                     continue
                 if growing and not located and n_prev >= 2:
-                    est = local_error(zk, zp, h_try, hprev, hprev2, nx, ang_idx)
-                    if est > lte_tol and h_try > h_nom * (1.0 + 1e-9):
+                    # a kink or limit stepped over inside the step: its error (O(h²) with the
+                    # loop's gain) is not in the estimate, and over long steps it rings
+                    # (ACTIVSg2000: 1 Hz modes at 1.6 % and 2.7 % damping where the fixed step
+                    # has 2.6 % and 8.3 %), so a long step is redone and none grows past it
+                    est = (-1.0 if _crossed(zc0, zc1, zc_watch)
+                           else local_error(zk, zp, h_try, hprev, hprev2, nx, ang_idx))
+                    if (est > lte_tol or est < 0.0) and h_try > h_nom * (1.0 + 1e-9):
                         stats[3] += 1
                         h_try = max(h_nom, 0.5 * h_try)
                         h_cand, target, quiet = h_try, -1.0, 0
@@ -440,7 +457,7 @@ def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n, MR, k, ENG):
 
 @njit(cache=True, error_model="numpy")
 def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, T_island, T_nisl, t_end,
-                 FAM, UN, NET, MON, LU, EL, h_nom, h_min, h_max, lte_tol, tol, max_iter, max_spread,
+                 FAM, UN, NET, MON, LU, EL, h_nom, h_min, h_max, lte_tol, zc_watch, tol, max_iter, max_spread,
                  rec_t, rec_z, rec_idx, rec_s, sig_rows, rec_seg, nrec, stats, ang_idx, zc_n, zc_hits, zc_loc, MR, ENG):
     """The whole run in one compiled call: steps from (t, topology segment ``seg``) to
     t_end through the event instants t_ev; after event k the topology is T_*[k + 1]
@@ -456,7 +473,7 @@ def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T
     cap = rec_t.shape[0]
     while True:
         t_stop = min(t_ev[seg] if seg < K else t_end, t_end)
-        code, t, n2 = advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, (h_max, lte_tol), tol,
+        code, t, n2 = advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, (h_max, lte_tol, zc_watch), tol,
                               max_iter, max_spread,
                               rec_t, rec_z, rec_idx, rec_s, sig_rows, nrec, stats, ang_idx, T_island[seg],
                               T_nisl[seg], zc_n, zc_hits, zc_loc, MR, ENG)

@@ -602,6 +602,11 @@ class System:
         """The switching functions the integrator locates under ``opts`` (Options)."""
         return self._zc_loc[(bool(opts.locate_kinks), bool(opts.locate_limits))]
 
+    def zc_watch(self, opts) -> np.ndarray:
+        """The switching functions ``opts`` steps over (kinks, non-windup limits;
+        indices): their crossings keep a growing step at h (``integrator.advance``)."""
+        return np.flatnonzero(~self.zc_locate(opts)).astype(np.int64)
+
     # ------------------------------------------------------------------------------
     def states(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """(units, positions in z) of the state ``name`` for every unit whose devices have it."""

@@ -76,3 +76,23 @@ def test_the_adjoint_refuses_a_growing_step():
     with pytest.raises(ValueError, match="fixed step"):
         gains_gradient(s, tr, np.zeros((len(tr.t), s.ng)), np.zeros((len(tr.t), s.nb)),
                        opts=Options(h=0.01, h_max=0.04))
+
+
+def test_no_long_step_crosses_a_limit_stepped_over():
+    """A limit stepped over (``--kinks step-limits``) is a crossing the local error does not
+    see: a step longer than h across it is redone, and none grows past it (over long steps
+    such crossings rang on ACTIVSg2000, see ``integrator.advance``). SEXS's EMAX made tight:
+    no step longer than h has the field voltage at its ceiling at one end only."""
+    from tests.validation.support import with_params
+    ref = PSSE_REFS["sexs"]
+    emax = 2.45
+    s = System(with_params(psse_case(ref), "102_1", "exciter", EMAX=emax))
+    tr = integrate(s, [Event(T_EVENT, "open", ref.branch)], 8.0,
+                   Options(h=0.01, h_max=0.04, locate_limits=False))
+    assert tr.status == "ok"
+    efd = tr.signals["EFD"][:, s.unit_names.index("102_1")]
+    at = efd >= emax - 1e-9
+    assert at.any() and not at.all()                     # reached, and left again
+    long = np.flatnonzero(np.diff(tr.t) > 0.01 + 1e-9)
+    assert len(long) > 0
+    assert not np.any(at[long] != at[long + 1]), tr.t[long[at[long] != at[long + 1]]]
