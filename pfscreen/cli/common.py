@@ -193,9 +193,9 @@ def step_growth_options(fn):
                            "rotor angles (rad).")(fn)
     return click.option("--h-max", type=float, default=None,
                         help="Let a step grow, doubling, up to this many s where its estimated local error leaves "
-                             "room (quiet stretches: before the event, a decaying tail); events and located "
-                             "crossings bring it back to --step. Default: a fixed --step. docs/validation.md "
-                             "gives the cost in accuracy.")(fn)
+                             "room (quiet stretches: before the event, a decaying tail); events and crossings, "
+                             "located or stepped over, bring it back to --step. Default: a fixed --step. "
+                             "docs/validation.md gives the cost in accuracy.")(fn)
 
 
 def integrator_options(step, kinks, h_max, lte_tol, newton_tol):

@@ -197,11 +197,17 @@ def local_error(zk, zp, h, hprev, hprev2, nx, ang_idx):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _sign_change(a, b):
+    """A switching function crossed zero between a and b (a sign change within round-off
+    of zero is a quantity sitting on its boundary, a state at its limit: no crossing)."""
+    return ((a > 0.0 and b < 0.0) or (a < 0.0 and b > 0.0)) and max(abs(a), abs(b)) > ZC_TOL
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _crossed(zc0, zc1, watch):
     """One of the switching functions ``watch`` (indices) changed sign over the step."""
     for i in range(watch.shape[0]):
-        a, b = zc0[watch[i]], zc1[watch[i]]
-        if ((a > 0.0 and b < 0.0) or (a < 0.0 and b > 0.0)) and max(abs(a), abs(b)) > ZC_TOL:
+        if _sign_change(zc0[watch[i]], zc1[watch[i]]):
             return True
     return False
 
@@ -331,11 +337,9 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, grow, tol, ma
                 if not located:
                     for q in range(zc_n):
                         a, b = zc0[q], zc1[q]
-                        # a sign change within round-off of zero is a quantity sitting on its
-                        # boundary (a state at its limit), not a crossing to locate
                         if not zc_loc[q] or zc_mute[q] > stats[0]:
                             continue           # a kink (not located), or chattering (not for a while)
-                        if ((a > 0.0 and b < 0.0) or (a < 0.0 and b > 0.0)) and max(abs(a), abs(b)) > ZC_TOL:
+                        if _sign_change(a, b):
                             th = a / (a - b)
                             if th < theta:
                                 theta, q_hit = th, q
