@@ -457,8 +457,8 @@ def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float, kinks: st
              h_max: float = 0.0, lte_tol: float = 1e-5, newton_tol: float = 1e-8) -> dict:
     import numpy as np
 
+    from pfscreen.cli.common import integrator_options
     from pfscreen.engine.integrator import Options
-
     from pfscreen.io.contingencies import parse_contingencies
     from pfscreen.io.psse import read_psse
     from pfscreen.io.yamlio import read_yaml
@@ -482,9 +482,8 @@ def bench_n1(name: str, jobs: int, sample: int | None, probe_s: float, kinks: st
         cset = dataclasses.replace(cset, items=tuple(cset.items[i] for i in pick))
     n = len(cset)
     task_s = []
-    pool = Pool(case, jobs=jobs, options=Options(locate_kinks=kinks == "locate",
-                                                       locate_limits=kinks != "step-limits", h_max=h_max,
-                                                       lte_tol=lte_tol, tol=newton_tol))
+    # the options as `screen` makes them from its flags (one mapping of --kinks)
+    pool = Pool(case, jobs=jobs, options=integrator_options(Options().h, kinks, h_max or None, lte_tol, newton_tol))
     from pfscreen.run.pool import _load_kernels
     _load_kernels(case, pool.options, pool.metric)     # compiled kernels and the case's models, before the clock
     c0 = _children_cpu()

@@ -176,16 +176,13 @@ def channel(system, tr, ch):
     return s.real if kind == "P" else s.imag
 
 
-def psse_errors(ref: PsseRef, method="engine", h=0.005, t_end=20.0, h_max=0.0, stats=None):
+def psse_errors(ref: PsseRef, method="engine", h=0.005, t_end=20.0):
     """{channel: (max |ours - PSS/E| over the CSV rows, time of it)} for one run:
-    ``engine`` the engine's trapezoid at step h (growing up to h_max where the local
-    error allows; ``stats`` receives the run's), ``psse`` ``psse_integrate``."""
+    ``engine`` the engine's trapezoid at step h, ``psse`` ``psse_integrate``."""
     system = System(psse_case(ref))
     evs = [Event(T_EVENT, "open", ref.branch)]
-    tr = (integrate(system, evs, t_end, Options(h=h, h_max=h_max)) if method == "engine"
+    tr = (integrate(system, evs, t_end, Options(h=h)) if method == "engine"
           else psse_integrate(system, evs, t_end, h))
-    if stats is not None:
-        stats.update(tr.stats)
     tq, post, cols = psse_csv(ref)
     m = tq <= t_end + 1e-9
     out = {}
