@@ -80,8 +80,9 @@ def test_transposed_newton_solve(sim11):
 # (G2's governor twice, its exciter's VR onto VRMAX and off it), bus 9 two (G3's exciter):
 # the adjoint differentiates the step grid there (engine/adjoint.py), and the crossings
 # do not change under the ±1e-5 perturbations, so central differences see the same
-# discrete decisions. Tolerance 1e-5 relative (max-norm); achieved 7e-9 (bus 4), 1.5e-8
-# (bus 7), 7e-9 (bus 9). Without the grid terms bus 7 was 7.5e-3 off.
+# discrete decisions. Tolerance 1e-5 relative (max-norm); achieved 7e-9 (bus 4), 8.9e-8
+# (bus 7; 1.5e-8 with the controllers' states held to 1e-12 too, not 1e-10), 3.5e-9 (bus 9).
+# Without the grid terms bus 7 was 7.5e-3 off.
 @pytest.mark.parametrize("bus,duration,crossings", [(4, 0.10, 0), (7, 0.15, 4), (9, 0.24, 2)])
 def test_adjoint_matches_central_differences_ieee11(sim11, bus, duration, crossings):
     f = Fault(bus=bus, duration=duration)

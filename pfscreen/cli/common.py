@@ -187,7 +187,8 @@ def step_growth_options(fn):
     ``--newton-tol``, for a command that only simulates (a gradient needs the fixed step
     and the tight Newton tolerance its central-difference checks were made at)."""
     fn = click.option("--newton-tol", type=float, default=1e-8, show_default=True,
-                      help="Newton's convergence tolerance on the largest update (pu, rad).")(fn)
+                      help="Newton's convergence tolerance on the largest update of a bus voltage or machine state "
+                           "(pu, rad); the states of exciters, governors and stabilizers to 100 times it.")(fn)
     fn = click.option("--lte-tol", type=float, default=1e-5, show_default=True,
                       help="With --h-max: the local error a longer step may make, on the bus voltages (pu) and "
                            "rotor angles (rad).")(fn)

@@ -55,13 +55,23 @@ ZC_TOL = 1e-9      # switching functions within this of zero at both ends of a s
 CHATTER_STEPS, CHATTER_COUNT, MUTE_STEPS = 5, 3, 50   # located 3 times within 5 steps: muted for 50
 GROWTH = 4.0       # after a shortened step the next may be this much longer (engine/adjoint.py mirrors it)
 QUIET_STEPS = 3    # steps in a row with room for twice the step before it is doubled (Options.h_max)
+# Newton's test on the states of exciters, governors and stabilizers, relative to Options.tol:
+# they reach the network only through the machine's field and torque, which integrate them
+# (EFD through T'do, PM through the rotor), while a regulator's state behind a high gain moves
+# far more per iteration than the voltage it regulates (ACTIVSg2000's EXAC2, KA = 1000:
+# about 90x the terminal voltage's update at h = 0.01). Held to tol itself, those states
+# cost a further Newton iteration on most steps (21 % more iterations on ACTIVSg2000's line
+# faults) for no change in the network's solution, and at tol = 1e-10 they sometimes do
+# not converge (a step halved on 4002-3119, which moved that run by 8e-5 rad)
+CONTROL_TOL = 100.0
 
 
 @dataclass
 class Options:
     h: float = 0.01            # nominal step, s
     h_min: float = 1e-5        # smallest step before giving up, s
-    tol: float = 1e-8          # Newton: largest update (pu / rad)
+    tol: float = 1e-8          # Newton: largest update of a bus voltage or machine state (pu / rad);
+                               # a control system's states are held to CONTROL_TOL times it
     max_iter: int = 12         # Newton iterations per step attempt
     max_spread: float = np.pi  # loss-of-synchronism threshold on max δ - min δ within an island, rad
     locate_kinks: bool = True  # False: step over the families' kinks (see the module doc)
@@ -102,9 +112,10 @@ def predict(zk, zn, zprev, zprev2, n_prev, hprev, hprev2, h):
 
 
 @njit(cache=True, error_model="numpy")
-def newton(zk, zn, fn, cc, F, R, zc, FAM, UN, NET, MON, LU, EL, tol, max_iter, have_lu, lu_cc, stats, ENG):
+def newton(zk, zn, fn, cc, F, R, zc, FAM, UN, NET, MON, LU, EL, inv_tol, max_iter, have_lu, lu_cc, stats, ENG):
     """Newton iteration for one step (cc = h/2) or an algebraic jump (cc = 0) from the
-    predictor zk (updated in place). ``have_lu``: the factorization in LU/EL may be
+    predictor zk (updated in place), to the tolerance 1/inv_tol[k] on each unknown's
+    update (``System.newton_inv_tol``; pu, rad). ``have_lu``: the factorization in LU/EL may be
     reused (it is refreshed when convergence is slow); every factorization records its cc
     in lu_cc[0]. ENG: the engine's kernels (``kernels.engine_table``). Returns
     (converged, a factorization is in LU/EL)."""
@@ -136,10 +147,10 @@ def newton(zk, zn, fn, cc, F, R, zc, FAM, UN, NET, MON, LU, EL, tol, max_iter, h
             R[k] = F[k]
         newton_solve(R, UN, LU, EL, nx)
         stats[1] += 1
-        err = 0.0
+        err = 0.0              # the largest update, in units of its tolerance
         for k in range(N):
             zk[k] -= R[k]
-            a = abs(R[k])
+            a = abs(R[k]) * inv_tol[k]
             if not a < np.inf:
                 err = np.inf
             elif a > err:
@@ -147,11 +158,11 @@ def newton(zk, zn, fn, cc, F, R, zc, FAM, UN, NET, MON, LU, EL, tol, max_iter, h
         if not err < np.inf:
             return False, False
         # converged when the update, or the error left after it as estimated from the
-        # contraction rate (rho/(1-rho)·|dz|), is below tol
-        # (F and zc are left from the iterate before this last update: within tol of the
+        # contraction rate (rho/(1-rho)·|dz|), is below tolerance
+        # (F and zc are left from the iterate before this last update: within tolerance of the
         # converged point, which is all the history term and the crossing test need)
         rho = err / prev if prev < np.inf else 1.0
-        if err < tol or (rho < 0.5 and rho / (1.0 - rho) * err < tol):
+        if err < 1.0 or (rho < 0.5 and rho / (1.0 - rho) * err < 1.0):
             return True, have_lu
         # a jump (cc = 0) is rare and may be far from linear: full Newton there
         if cc == 0.0 or (not fresh and (err > 0.25 * prev or it >= 3)):
@@ -257,7 +268,7 @@ def _snap(fb, midx, dst, k):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, grow, tol, max_iter, max_spread,
+def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, grow, inv_tol, max_iter, max_spread,
             rec_t, rec_z, rec_idx, rec_s, sig_rows, nrec, stats, ang_idx, island, n_island, zc_n, zc_hits, zc_loc,
             MR, ENG):
     """Trapezoidal steps from t to t_stop, recording every accepted point. Returns
@@ -328,7 +339,7 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, grow, tol, ma
             if not (0.7 * lu_cc[0] < 0.5 * h_try < 1.4 * lu_cc[0]):
                 have_lu = no_lu        # a matrix made for a step this different would converge slowly
             stale = have_lu
-            ok, have_lu = newton(zk, zn, fn, 0.5 * h_try, F, R, zc1, FAM, UN, NET, MON, LU, EL, tol, max_iter,
+            ok, have_lu = newton(zk, zn, fn, 0.5 * h_try, F, R, zc1, FAM, UN, NET, MON, LU, EL, inv_tol, max_iter,
                                  have_lu, lu_cc, stats, ENG)
             if ok:
                 # a discrete change inside the step: redo it to end where it happens
@@ -434,7 +445,7 @@ def advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, grow, tol, ma
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n, MR, k, ENG):
+def jump(z, FAM, UN, NET, MON, LU, EL, inv_tol, max_iter, stats, zc_n, MR, k, ENG):
     """The algebraic jump after an event: modes re-decided (recorded as MR[3][k], the
     jump's modes), then g(x, y) = 0 (and the algebraic states) solved with the
     differential states held. True on success."""
@@ -452,7 +463,7 @@ def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n, MR, k, ENG):
     _copy(zn, z)
     fn = np.zeros(nx)
     no_lu = np.zeros(1, np.bool_)[0]
-    ok, _ = newton(z, zn, fn, 0.0 * tol, F, R, zc, FAM, UN, NET, MON, LU, EL, tol, 4 * max_iter, no_lu,
+    ok, _ = newton(z, zn, fn, 0.0 * inv_tol[0], F, R, zc, FAM, UN, NET, MON, LU, EL, inv_tol, 4 * max_iter, no_lu,
                    np.zeros(1), stats, ENG)
     if ok:
         evaluate(z, F, f_upd, FAM, UN, NET, MON, zc)
@@ -461,7 +472,7 @@ def jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n, MR, k, ENG):
 
 @njit(cache=True, error_model="numpy")
 def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T_alive, T_sig0, T_island, T_nisl, t_end,
-                 FAM, UN, NET, MON, LU, EL, h_nom, h_min, h_max, lte_tol, zc_watch, tol, max_iter, max_spread,
+                 FAM, UN, NET, MON, LU, EL, h_nom, h_min, h_max, lte_tol, zc_watch, inv_tol, max_iter, max_spread,
                  rec_t, rec_z, rec_idx, rec_s, sig_rows, rec_seg, nrec, stats, ang_idx, zc_n, zc_hits, zc_loc, MR, ENG):
     """The whole run in one compiled call: steps from (t, topology segment ``seg``) to
     t_end through the event instants t_ev; after event k the topology is T_*[k + 1]
@@ -477,7 +488,7 @@ def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T
     cap = rec_t.shape[0]
     while True:
         t_stop = min(t_ev[seg] if seg < K else t_end, t_end)
-        code, t, n2 = advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, (h_max, lte_tol, zc_watch), tol,
+        code, t, n2 = advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, (h_max, lte_tol, zc_watch), inv_tol,
                               max_iter, max_spread,
                               rec_t, rec_z, rec_idx, rec_s, sig_rows, nrec, stats, ang_idx, T_island[seg],
                               T_nisl[seg], zc_n, zc_hits, zc_loc, MR, ENG)
@@ -504,7 +515,7 @@ def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T
         _copy(u_alive, T_alive[seg])
         for r in range(sig0.shape[0]):
             _copy(sig0[r], T_sig0[seg, r])
-        if not jump(z, FAM, UN, NET, MON, LU, EL, tol, max_iter, stats, zc_n, MR, nrec, ENG):
+        if not jump(z, FAM, UN, NET, MON, LU, EL, inv_tol, max_iter, stats, zc_n, MR, nrec, ENG):
             return 4, t, seg, nrec
         _record(z, t, rec_t, rec_z, rec_idx, rec_s, sig_rows, sig, nrec)
         rec_seg[nrec] = seg

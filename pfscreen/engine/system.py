@@ -23,6 +23,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from pfscreen.case.model import Case
+from pfscreen.engine.integrator import CONTROL_TOL
 from pfscreen.errors import InputError
 from pfscreen.models import registry
 from pfscreen.models.base import F, KERNEL_SIG, N_SIGNALS, SIG, UPDATE, Y, InitError
@@ -545,6 +546,7 @@ class System:
                 held[o + q * n:o + (q + 1) * n] = True
         self.zc_kink, self.zc_nonwindup = kink, held
         # located under (locate_kinks, locate_limits)
+        self._inv_tol: dict = {}
         self._zc_loc = {(k, lim): ~((kink & (not k)) | (held & (not lim))) for k in (True, False)
                         for lim in (True, False)}
         self.FAM = (kern, meta, fb, jb, ib, self.calls, np.array(zc_off, np.int64))
@@ -601,6 +603,19 @@ class System:
     def zc_locate(self, opts) -> np.ndarray:
         """The switching functions the integrator locates under ``opts`` (Options)."""
         return self._zc_loc[(bool(opts.locate_kinks), bool(opts.locate_limits))]
+
+    def newton_inv_tol(self, opts) -> np.ndarray:
+        """1 / Newton's tolerance on each unknown's update under ``opts`` (Options): tol
+        for the bus voltages (pu) and the machines' states, CONTROL_TOL × tol for the
+        states of exciters, governors and stabilizers (``integrator.CONTROL_TOL``)."""
+        key = float(opts.tol)
+        if key not in self._inv_tol:
+            tol = np.full(self.N, key)
+            for inst in self.instances:
+                if inst.family.role != "machine":
+                    tol[inst.xidx.ravel()] = CONTROL_TOL * key
+            self._inv_tol[key] = 1.0 / tol
+        return self._inv_tol[key]
 
     def zc_watch(self, opts) -> np.ndarray:
         """The switching functions ``opts`` steps over (kinks, non-windup limits;

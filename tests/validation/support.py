@@ -235,8 +235,8 @@ def psse_integrate(system, events, t_end, h=0.005, exact_transducers=True):
         B.append(system.topo.branch_on.copy())
 
     def network():
-        if not jump(z, system.FAM, system.UN, system.NET, system.MON, system.LU, system.EL, 1e-10, 20, stats,
-                    system.zc_n, no_modes(), 0, system.ENG):
+        if not jump(z, system.FAM, system.UN, system.NET, system.MON, system.LU, system.EL,
+                    system.newton_inv_tol(Options(tol=1e-10)), 20, stats, system.zc_n, no_modes(), 0, system.ENG):
             raise RuntimeError("network solution failed")
 
     lags = [(int(col), float(inst.p[inst.family.row("TR"), d]))
