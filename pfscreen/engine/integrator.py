@@ -488,8 +488,8 @@ def run_segments(z, t, seg, t_ev, T_y, T_dead, T_loads, T_mon, T_myaa, T_myab, T
     cap = rec_t.shape[0]
     while True:
         t_stop = min(t_ev[seg] if seg < K else t_end, t_end)
-        code, t, n2 = advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, (h_max, lte_tol, zc_watch), inv_tol,
-                              max_iter, max_spread,
+        code, t, n2 = advance(z, t, t_stop, FAM, UN, NET, MON, LU, EL, h_nom, h_min, (h_max, lte_tol, zc_watch),
+                              inv_tol, max_iter, max_spread,
                               rec_t, rec_z, rec_idx, rec_s, sig_rows, nrec, stats, ang_idx, T_island[seg],
                               T_nisl[seg], zc_n, zc_hits, zc_loc, MR, ENG)
         for q in range(nrec, n2):

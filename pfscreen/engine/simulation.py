@@ -110,7 +110,8 @@ class _Buffers:
 def _segments_args(system, z, t, seg, T, t_end, o: Options, B: _Buffers, nrec, ENG) -> tuple:
     """run_segments' arguments, in its order."""
     return (z, t, seg, *T, float(t_end), system.FAM, system.UN, system.NET, system.MON, system.LU, system.EL,
-            o.h, o.h_min, float(o.h_max), float(o.lte_tol), system.zc_watch(o), system.newton_inv_tol(o), o.max_iter, o.max_spread,
+            o.h, o.h_min, float(o.h_max), float(o.lte_tol), system.zc_watch(o), system.newton_inv_tol(o), o.max_iter,
+            o.max_spread,
             B.rec_t, B.rec_z, B.rec_idx, B.rec_s, B.sig_rows, B.rec_seg, nrec, B.stats, system.ang_idx, system.zc_n,
             B.zc_hits, system.zc_locate(o), B.MR, ENG)
 
