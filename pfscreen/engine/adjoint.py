@@ -747,6 +747,7 @@ def _grid(system, traj, Z, opts, M, midx):
     F, R = np.empty(N), np.empty(N)
     zc0 = np.empty(max(1, system.zc_n))
     nstat = np.zeros(5, np.int64)
+    inv_tol = system.newton_inv_tol(opts)
     UN, NET, MON, FAM = system.UN, system.NET, system.MON, system.FAM
     scratch = (np.empty(N), np.empty(max(1, system.zc_n)))
     h_prev = None
@@ -798,7 +799,7 @@ def _grid(system, traj, Z, opts, M, midx):
             predict(zk, zn, Z[k - 2] if n_prev else zn, Z[k - 3] if n_prev == 2 else zn, n_prev,
                     t[k - 1] - t[k - 2] if n_prev else 0.0, t[k - 2] - t[k - 3] if n_prev == 2 else 0.0, ht)
             ok, _ = newton(zk, zn, fn, 0.5 * ht, F, R, scratch[1], FAM, UN, NET, MON, system.LU, system.EL,
-                           system.newton_inv_tol(opts), opts.max_iter, np.False_, np.zeros(1), nstat, system.ENG)
+                           inv_tol, opts.max_iter, np.False_, np.zeros(1), nstat, system.ENG)
             if not ok:
                 # the chord iteration on the predictor's matrix can stall where a kink lies
                 # between the predictor and the solution (the forward's matrix was another):
@@ -806,7 +807,7 @@ def _grid(system, traj, Z, opts, M, midx):
                 zk[:] = zn
                 for _ in range(4 * opts.max_iter):
                     ok, _ = newton(zk, zn, fn, 0.5 * ht, F, R, scratch[1], FAM, UN, NET, MON, system.LU,
-                                   system.EL, system.newton_inv_tol(opts), 1, np.False_, np.zeros(1), nstat, system.ENG)
+                                   system.EL, inv_tol, 1, np.False_, np.zeros(1), nstat, system.ENG)
                     if ok or not np.all(np.isfinite(zk)):
                         break
         if not ok:
@@ -821,7 +822,7 @@ def _grid(system, traj, Z, opts, M, midx):
         zl = Z[k].copy()
         if H[k, 5] != 0.0:
             okl, _ = newton(zl, zn, fn, 0.5 * hk, F, R, scratch[1], FAM, UN, NET, MON, system.LU, system.EL,
-                            system.newton_inv_tol(opts), opts.max_iter, np.False_, np.zeros(1), nstat, system.ENG)
+                            inv_tol, opts.max_iter, np.False_, np.zeros(1), nstat, system.ENG)
             if not okl:
                 zl = Z[k].copy()
         loc[k] = len(rows)
