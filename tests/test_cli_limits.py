@@ -76,13 +76,15 @@ def test_bad_number_exit_2(args, what, tmp_path):
                          ids=["screen", "optimize", "sweep-load"])
 def test_late_event_bounds_the_run(command, tmp_path):
     """An event list's last event sets its run's length: a trip at 3500 s at a 1 ms step
-    (3.5e6 steps) is refused at once by every study, as a fault that long would be."""
+    (3.5e6 steps) is refused at once by every study, as a fault that long would be.
+    screen judges the criteria, whose damping window (1 + 10 s) outlasts the metric's 5 s."""
     f = tmp_path / "late.yaml"
     f.write_text("contingencies:\n  - {name: late, threshold: 0.02, events: [{t: 3500.0, trip_generator: G4}]}\n")
     t0 = time.perf_counter()
     r = cli(command[0], "ieee11", f, *command[1:], "--step", "0.001", "-j", 1)
     assert r.exit_code == 2, r.output
-    assert "run length: 3505 s at a step of 0.001 s is 3.5e+06 steps" in r.output, r.output
+    length = "3511 s at a step of 0.001 s is 3.51e+06" if command[0] == "screen" else "3505 s at a step of 0.001 s is 3.5e+06"
+    assert f"run length: {length} steps" in r.output, r.output
     assert time.perf_counter() - t0 < 5.0
 
 

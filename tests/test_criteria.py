@@ -161,15 +161,15 @@ def test_matrix_pencil_finds_two_beating_modes():
         assert f[i] == pytest.approx(f0, rel=1e-3) and zeta[i] == pytest.approx(z0, abs=2e-3)
 
 
-def _damping_run(zeta):
-    t = _dup(np.round(np.arange(0.0, 10.0 + 1e-9, 0.01), 10), [1.0])
+def _damping_run(zeta, t_end=12.0, cfg=crit.Damping()):
+    t = _dup(np.round(np.arange(0.0, t_end + 1e-9, 0.01), 10), [1.0])
     w = 2 * np.pi * 0.8
     s = -zeta * w / math.sqrt(1 - zeta ** 2)
     d = np.where(t > 1.0, np.exp(s * (t - 1.0)) * np.sin(w * (t - 1.0)), 0.0) * 2e-3
     omega = 1.0 + np.column_stack([d, -d, 0.2 * d])
     alive = np.ones(omega.shape, bool)
     island = np.zeros(omega.shape, np.int64)
-    return crit.damping(t, omega, alive, island, np.array([10.0, 10.0, 50.0]), 1.0, crit.Damping(), ["G1", "G2", "G3"])
+    return crit.damping(t, omega, alive, island, np.array([10.0, 10.0, 50.0]), 1.0, cfg, ["G1", "G2", "G3"])
 
 
 def test_damping_below_3_percent_fails_and_above_passes():
@@ -181,6 +181,40 @@ def test_damping_below_3_percent_fails_and_above_passes():
     assert r["stress"] == pytest.approx(0.3, rel=0.05)
     r = _damping_run(0.9)                               # died out before the analysis starts
     assert r["status"] == "pass" and r["value"] is None
+
+
+def test_damping_needs_its_window():
+    """A record shorter than ``window_s`` (10 s from 1 s after the last event) leaves the
+    damping undetermined, saying how long to simulate; a shorter window set in the
+    criteria decides it; swings that have died out pass whatever the record."""
+    r = _damping_run(0.01, t_end=8.0)
+    assert r["status"] == "undetermined" and r["value"] is None and math.isnan(r["stress"])
+    assert "needs 10 s" in r["message"] and "simulate to t >= 12 s" in r["message"]
+    r = _damping_run(0.01, t_end=8.0, cfg=crit.Damping(window_s=6.0))
+    assert r["status"] == "fail" and r["value"] == pytest.approx(0.01, abs=2e-3)
+    assert _damping_run(0.9, t_end=8.0)["status"] == "pass"
+    assert crit.Damping().run_until(1.1) == pytest.approx(12.1)
+    assert crit.Damping(enabled=False).run_until(1.1) == -math.inf
+
+
+def test_a_run_given_criteria_reaches_the_damping_window(ieee11):
+    """Without a given end, a run judged by the criteria lasts to the end of the damping
+    window (here later than the metric window's); without criteria, or with damping off,
+    to the metric window's end; a given end is kept."""
+    sim = ieee11
+    f = Fault("7", 0.1)
+    t_cl = sim.case.fault_time + 0.1
+    c = crit.Criteria()
+    assert sim.run(f, keep=False, criteria=c).t[-1] == pytest.approx(t_cl + 11.0)
+    assert sim.run(f, keep=False).t[-1] == pytest.approx(t_cl + sim.metric_options.T)
+    off = crit.Criteria(damping=crit.Damping(enabled=False))
+    assert sim.run(f, keep=False, criteria=off).t[-1] == pytest.approx(t_cl + sim.metric_options.T)
+    # the extended run steps onto the metric window's end: the same penalty, bit for bit,
+    # on a clearing off the step grid (without that step: 1e-8 apart)
+    g = Fault("4", 0.2372)
+    assert sim.run(g, keep=False, criteria=c).metric == sim.run(g, keep=False).metric
+    r = sim.run(f, keep=False, criteria=c, t_end=t_cl + 6.0)
+    assert r.t[-1] == pytest.approx(t_cl + 6.0) and r.criteria["damping"]["status"] in ("undetermined", "pass")
 
 
 # ---------------------------------------------------------------------------------
@@ -296,3 +330,37 @@ contingencies:
     assert d.kind == "events" and d.duration == pytest.approx(0.1)
     assert 0.05 < d.cct < t.cct                      # the far end's 50 ms feed of the fault costs margin
     assert res.ranking[0].rank == 1 and d.criteria["stability"]["status"] == "pass"
+
+
+# ---------------------------------------------------------------------------------
+# damping on a real grid: the window's length decides, not the integrator's settings
+
+def test_wecc240_damping_verdict_needs_the_window():
+    """wecc240, the line 2409-2503 faulted at 2503 and opened after 5 cycles: its 0.86 Hz
+    swing is damped 2.0 % on a 28-s record. With the 10-s window the defaults and the
+    screening settings (steps growing to 0.04 s, limits stepped over, Newton at 1e-7) both
+    find it and fail it, within 0.5 points of the 28-s ratio (achieved: 0.16 and 0.25).
+    The metric's 4-s record gave 2.3 % and, with the screening settings, 6.1 % (a pass)."""
+    from pfscreen.engine.integrator import Options
+    from pfscreen.io.contingencies import parse_contingencies
+    from pfscreen.io.psse import read_psse
+    from pfscreen.io.yamlio import read_yaml
+    from pfscreen.studies.nminus1 import generate, to_yaml
+    from tests.psse_support import shared_case
+    case, _ = read_psse(shared_case("wecc240/240busWECC_2018_PSS_fixedshunt.raw"),
+                        shared_case("wecc240/240busWECC_2018_PSS_mod.dyr"), unsupported="drop")
+    cset = parse_contingencies(read_yaml("n1.yaml", to_yaml(generate(case, "lines", clearing=5.0), crit.Criteria())))
+    c = next(c for c in cset.items if c.name == "2409-2503_1@2503")
+    ev = c.sequence(case)
+    t_last = max(e.t for e in ev)
+    long = crit.Criteria(damping=crit.Damping(window_s=28.0))
+    ref = Simulator(case).run(events=ev, keep=False, criteria=long, t_end=long.damping.run_until(t_last))
+    z_ref = ref.criteria["damping"]["value"]
+    assert z_ref == pytest.approx(0.020, abs=1e-3)
+    fast = Options(locate_kinks=False, locate_limits=False, h_max=0.04, lte_tol=3e-5, tol=1e-7)
+    for opts in (Options(), fast):
+        r = Simulator(case, opts).run(events=ev, keep=False, criteria=c.criteria)
+        d = r.criteria["damping"]
+        assert r.t[-1] == pytest.approx(t_last + 11.0)
+        assert d["status"] == "fail" and abs(d["value"] - z_ref) < 0.005, d["message"]
+        assert "0.86 Hz" in d["message"]

@@ -117,7 +117,7 @@ def _contingency(path: str, name: str | None, case):
 @click.option("--stability-rule", type=click.Choice(["spread", "coi"]), default=None,
               help="Loss of synchronism: the 180° spread at the first swing (default) or a pole slipped against the "
                    "centre of inertia, over the whole window.")
-@click.option("--t-end", type=float, default=None, help="End time, s (default clearing + metric window).")
+@click.option("--t-end", type=float, default=None, help="End time, s (default: clearing + metric window, or the end of the damping window if later).")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="Write trajectories to this HDF5 file.")
 @click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
 @click.option("--kinks", type=click.Choice(["locate", "step", "step-limits"]), default="locate", show_default=True,
@@ -138,7 +138,7 @@ def simulate(case_name, fault_spec, fault_x, cont_file, cont_name, trips, stabil
     from dataclasses import replace
 
     from pfscreen.studies.criteria import Criteria
-    from pfscreen.studies.simulate import Simulator
+    from pfscreen.studies.simulate import Simulator, run_end
     from pfscreen.studies.metrics import normalize_summary
     install_signals()
     check_common(step, alpha, T, tau, m_bar, scale)
@@ -162,7 +162,7 @@ def simulate(case_name, fault_spec, fault_x, cont_file, cont_name, trips, stabil
     mopts = metric_options(case, alpha, T, tau, m_bar)
     limits.check_case(case, mopts)
     t_clear = max([case.fault_time + (fault.duration if fault else 0.0)] + [e.t for e in events])
-    limits.run_length(t_end if t_end is not None else t_clear + mopts.T, step,
+    limits.run_length(t_end if t_end is not None else run_end(t_clear, t_clear, mopts.T, criteria), step,
                       states=limits.case_variables(case), name="--t-end" if t_end is not None else "run length")
     opts = integrator_options(step, kinks, h_max, lte_tol, newton_tol)
     options = {"fault": fault_spec, "fault_x": fault_x, "t_end": t_end, "step": step, "kinks": kinks,

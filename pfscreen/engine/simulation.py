@@ -58,10 +58,15 @@ def _hold_tripped(sigs: dict, alive: np.ndarray) -> None:
             arr[dead, u] = 0.0 if name in ("PE", "QE") else arr[max(first - 1, 0), u]
 
 
-def prepare_topologies(system, events: list, t_end: float):
+def prepare_topologies(system, events: list, t_end: float, breaks=()):
     """Every topology the events up to ``t_end`` produce, in order: (event groups,
-    Topology list, TopologyArrays list, the stacked arrays run_segments takes)."""
-    groups = [g for g in ev.group(events) if g[0] < t_end + 1e-12]
+    Topology list, TopologyArrays list, the stacked arrays run_segments takes).
+    ``breaks`` are instants the steps must land on without an event (an empty group,
+    the topology unchanged)."""
+    groups = ev.group(events)
+    at = [g[0] for g in groups]
+    groups += [(b, []) for b in breaks if all(abs(b - a) >= 1e-12 for a in at)]
+    groups = sorted((g for g in groups if g[0] < t_end + 1e-12), key=lambda g: g[0])
     topos = [system.initial_topology()]
     for _, group in groups:
         nxt = topos[-1].copy()
@@ -129,15 +134,18 @@ def run_segments_signature(system) -> tuple:
     return tuple(typeof(a) for a in args[:-1]) + (eng,)
 
 
-def integrate(system, events: list, t_end: float, opts: Options | None = None, states: bool = False) -> Trajectory:
+def integrate(system, events: list, t_end: float, opts: Options | None = None, states: bool = False,
+              breaks=()) -> Trajectory:
     """Integrate ``system`` from t = 0 to ``t_end`` through ``events`` (engine.events.Event),
     from its initial point and topology. ``states`` also records every device state
-    (``Trajectory.x``, names in ``system.state_names``).
+    (``Trajectory.x``, names in ``system.state_names``). A step lands on each instant of
+    ``breaks`` as on ``t_end`` (the trajectory up to it is the one a run ending there
+    gives), the instant recorded twice as an event's.
 
     Every topology the events produce is prepared first (events do not depend on the
     trajectory), so the run itself is one compiled call."""
     o = opts or Options()
-    groups, topos, arrays, T = prepare_topologies(system, events, t_end)
+    groups, topos, arrays, T = prepare_topologies(system, events, t_end, breaks)
     system.reset()
     z = system.z0.copy()
     nb, ng = system.nb, system.ng
@@ -164,6 +172,8 @@ def integrate(system, events: list, t_end: float, opts: Options | None = None, s
         status, message = "newton_failed", f"network solution failed after the event at t = {t:.6f} s"
     islands = []
     for k in range(1, seg + 1):
+        if not groups[k - 1][1]:
+            continue                    # a break: no topology change to report
         s_ = dict(arrays[k].summary)
         s_["t"] = float(groups[k - 1][0])
         islands.append(s_)

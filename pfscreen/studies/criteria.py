@@ -29,8 +29,11 @@ transient criteria. Four are evaluated here, each configurable (contingency file
 - **damping** of the post-fault swings: the least damping ratio of the significant
   electromechanical modes (0.1-3 Hz) estimated from the units' speeds relative to
   their island's centre of inertia, from ``start_after_s`` = 1 s after the last event
-  to the end of the run, by the matrix pencil method (Hua & Sarkar, IEEE Trans. ASSP
-  1990) on all channels at once: it separates several modes in one record (a local
+  to the end of the run, at least ``window_s`` = 10 s of it (one cycle at 0.1 Hz: a
+  run judged without a given end time is extended to it, a shorter record leaves
+  damping undetermined; on wecc240 a 4-s record missed 171 of the 613 fails a 28-s
+  one finds, 10 s missed 63), by the matrix pencil method (Hua & Sarkar, IEEE Trans.
+  ASSP 1990) on all channels at once: it separates several modes in one record (a local
   and an inter-area mode beating defeat a log decrement, which assumes one mode), needs
   no initial guess and is less sensitive to noise and nonlinearity than Prony's linear
   prediction thanks to its SVD truncation. It must be at least ``min_ratio`` = 3 %: a
@@ -96,11 +99,17 @@ class Damping:
     enabled: bool = True
     min_ratio: float = 0.03
     start_after_s: float = 1.0
+    window_s: float = 10.0           # record needed from the start: one cycle at 0.1 Hz; the run extends to it
     min_cycles: float = 1.0
     min_amplitude: float = 1e-5      # pu speed: smaller swings count as died out
     min_share: float = 0.1           # modes below this share of the largest are ignored
     f_min_hz: float = 0.1
     f_max_hz: float = 3.0
+
+    def run_until(self, t_last: float) -> float:
+        """The time (s) a run whose last event is at ``t_last`` must reach for this
+        criterion to be decided (-inf when it is disabled)."""
+        return t_last + self.start_after_s + self.window_s if self.enabled else -math.inf
 
 
 @dataclass(frozen=True)
@@ -473,6 +482,10 @@ def damping(t, omega, alive, island, weights, t_last, cfg: Damping, unit_names) 
     if amp.max() < cfg.min_amplitude:
         return _result("pass", None, cfg.min_ratio, 0.0, None, None,
                        f"the swings have died out (below {cfg.min_amplitude:g} pu speed) by t = {tt[0]:.2f} s")
+    if tt[-1] - t0 < cfg.window_s - 1e-6:
+        return _result("undetermined", None, cfg.min_ratio, math.nan, None, None,
+                       f"the run ends {tt[-1] - t0:.2f} s into the damping window, which needs {cfg.window_s:g} s "
+                       f"(from t = {t0:.2f} s): simulate to t >= {t0 + cfg.window_s:g} s")
     top = np.argsort(amp)[::-1][:8]
     Y, cols = Y[:, top], cols[top]
     s, R = matrix_pencil(Y, dt)

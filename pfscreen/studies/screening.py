@@ -188,7 +188,9 @@ def check_screen_options(case: Case, cset: ContingencySet, metric, options, *, c
         raise InputError("must be between 0 and 1", None, "--calibrate-fraction")
     if scan is not None and len(scan) > limits.MAX_SCAN_POINTS:
         raise InputError(f"more than {limits.MAX_SCAN_POINTS} points", None, "--scan")
-    longest = max([cset.span(case), cct_max] + ([float(np.max(scan))] if scan is not None and len(scan) else []))
+    need = max((c.criteria.damping.run_until(0.0) for c in cset), default=-math.inf)   # damping window
+    longest = max([cset.span(case) + max(0.0, need - metric.T), cct_max]
+                  + ([float(np.max(scan))] if scan is not None and len(scan) else []))
     limits.check_case(case, metric, getattr(options, "h", None), longest)
 
 

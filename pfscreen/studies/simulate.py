@@ -172,7 +172,8 @@ class Simulator:
             events: list[Event] | None = None, rule: str | None = None,
             criteria: "crit.Criteria | None" = None, states: bool = False) -> SimulationResult:
         """Simulate ``fault`` or a list of ``events`` (None: undisturbed) up to ``t_end``
-        (default: the later of the clearing and the last event, plus the metric window).
+        (default: the later of the clearing and the last event, plus the metric window, or
+        the end of the damping criterion's window if ``criteria`` are given and later).
         ``keep=False`` skips the output arrays the metric does not need; ``states=True``
         keeps the engine's trajectory with every state (``SimulationResult.trajectory``:
         the adjoint needs it).
@@ -210,10 +211,16 @@ class Simulator:
         t_clear = rp.t_clear if rp.t_clear is not None else t_last
         if not events:
             t_clear = case.fault_time
+        # a run the criteria extend steps onto the metric window's end (recorded twice, as
+        # an event's instant), so that its penalty is the one a run ending there gives
+        # (sweep's, optimize's)
+        breaks = ()
         if t_end is None:
-            t_end = max(t_clear, t_last) + self.metric_options.T
+            w_end = max(t_clear, t_last) + self.metric_options.T
+            t_end = run_end(t_clear, t_last, self.metric_options.T, criteria)
+            breaks = (w_end,) if t_end > w_end + 1e-9 else ()
         opts = self.options if rule == "spread" else replace(self.options, max_spread=crit.COI_STOP)
-        tr = integrate(sysm, events, t_end, opts, states=states)
+        tr = integrate(sysm, events, t_end, opts, states=states, breaks=breaks)
         omega = tr.signals["OMEGA"]
         vmag = np.abs(tr.V)
         status, message, t_unst, unit = tr.status, tr.message, tr.t_unstable, None
@@ -300,6 +307,14 @@ class Simulator:
         res.criteria = out
         status = "incomplete" if (res.uncleared and res.status == "ok") else res.status
         res.severity_class, res.severity = crit.severity(out, status)
+
+
+def run_end(t_clear: float, t_last: float, window_s: float, criteria: "crit.Criteria | None" = None) -> float:
+    """The default end time (s) of a run: the metric window (``window_s`` long) after the
+    later of the clearing and the last event, or later if ``criteria`` need a longer record
+    (the damping criterion's window)."""
+    t_end = max(t_clear, t_last) + window_s
+    return t_end if criteria is None else max(t_end, criteria.damping.run_until(t_last))
 
 
 def simulate(case: Case, fault: Fault | None = None, *, gains=None, t_end: float | None = None,
