@@ -117,7 +117,8 @@ def _contingency(path: str, name: str | None, case):
 @click.option("--stability-rule", type=click.Choice(["spread", "coi"]), default=None,
               help="Loss of synchronism: the 180° spread at the first swing (default) or a pole slipped against the "
                    "centre of inertia, over the whole window.")
-@click.option("--t-end", type=float, default=None, help="End time, s (default: clearing + metric window, or the end of the damping window if later).")
+@click.option("--t-end", type=float, default=None,
+              help="End time, s (default: clearing + metric window, or the end of the damping window if later).")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="Write trajectories to this HDF5 file.")
 @click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
 @click.option("--kinks", type=click.Choice(["locate", "step", "step-limits"]), default="locate", show_default=True,

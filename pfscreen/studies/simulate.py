@@ -216,7 +216,7 @@ class Simulator:
         # (sweep's, optimize's)
         breaks = ()
         if t_end is None:
-            w_end = max(t_clear, t_last) + self.metric_options.T
+            w_end = run_end(t_clear, t_last, self.metric_options.T)
             t_end = run_end(t_clear, t_last, self.metric_options.T, criteria)
             breaks = (w_end,) if t_end > w_end + 1e-9 else ()
         opts = self.options if rule == "spread" else replace(self.options, max_spread=crit.COI_STOP)
@@ -309,11 +309,11 @@ class Simulator:
         res.severity_class, res.severity = crit.severity(out, status)
 
 
-def run_end(t_clear: float, t_last: float, window_s: float, criteria: "crit.Criteria | None" = None) -> float:
-    """The default end time (s) of a run: the metric window (``window_s`` long) after the
+def run_end(t_clear: float, t_last: float, T: float, criteria: "crit.Criteria | None" = None) -> float:
+    """The default end time (s) of a run: the metric window (``T`` s long) after the
     later of the clearing and the last event, or later if ``criteria`` need a longer record
     (the damping criterion's window)."""
-    t_end = max(t_clear, t_last) + window_s
+    t_end = max(t_clear, t_last) + T
     return t_end if criteria is None else max(t_end, criteria.damping.run_until(t_last))
 
 
